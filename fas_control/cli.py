@@ -1,0 +1,64 @@
+"""`fas-control` command line: each subcommand is a module in fas_control.commands."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from .errors import FasError
+
+# Subcommand name -> module under fas_control.commands exposing add_arguments(parser) and run(args).
+COMMANDS = {
+    "deform": "deform",
+    "expression": "expression",
+    "au": "au",
+    "devices": "devices",
+    "monitor": "monitor",
+    "check": "check",
+    "learn": "learn",
+    "replay": "replay",
+    "export": "export",
+    "live": "live",
+    "demo": "demo",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fas-control", description=__doc__)
+    parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, module_name in COMMANDS.items():
+        try:
+            module = importlib.import_module(f"fas_control.commands.{module_name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"fas_control.commands.{module_name}":
+                raise
+            continue
+        p = sub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else None)
+        module.add_arguments(p)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in argv
+    try:
+        args = build_parser().parse_args(argv)
+        return int(args._run(args) or 0)
+    except FasError as exc:
+        if debug:
+            raise
+        print(f"fas-control: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except (OSError, ValueError) as exc:
+        if debug:
+            raise
+        print(f"fas-control: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

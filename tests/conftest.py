@@ -1,0 +1,32 @@
+"""Shared test fixtures: the shared data folder and a test-output folder a person can look at."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+SHARED = REPO.parent / "shared"
+WATERS_DIR = SHARED / "waters-geoface"
+FIXTURES = SHARED / "fixtures"
+TEST_OUTPUT = REPO / "test-output"
+
+
+@pytest.fixture(scope="session")
+def waters_dir() -> Path:
+    if not (WATERS_DIR / "faceline.dat").exists():
+        pytest.skip(f"Waters geoface data not found at {WATERS_DIR}")
+    return WATERS_DIR
+
+
+@pytest.fixture(scope="session")
+def fixtures_dir() -> Path:
+    if not FIXTURES.exists():
+        pytest.skip(f"shared fixtures not found at {FIXTURES}")
+    return FIXTURES
+
+
+@pytest.fixture(scope="session")
+def test_output() -> Path:
+    TEST_OUTPUT.mkdir(exist_ok=True)
+    return TEST_OUTPUT
