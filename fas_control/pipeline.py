@@ -1,0 +1,125 @@
+"""The per-frame computation shared by live input and replay: events -> mapping -> AUs -> muscles -> mesh."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Iterator
+
+import numpy as np
+
+from .events import ControlEvent
+from .paths import config_path
+from .state import FaceState
+
+NS_PER_S = 1_000_000_000
+
+
+def face_kind(face_spec: str) -> str:
+    """`default`, `waters` or `mesh`: which shipped AU library belongs to a face spec."""
+    return face_spec.split(":", 1)[0].lower()
+
+
+def default_library_path(face_spec: str) -> Path | None:
+    path = config_path("au", f"{face_kind(face_spec)}.toml")
+    return path if path.exists() else None
+
+
+@dataclass
+class Pipeline:
+    """One face, its rig and deformer, the AU resolver and (optionally) a mapping engine."""
+
+    face: object
+    rig: object
+    deformer: object
+    resolver: object | None = None
+    engine: object | None = None
+    library_path: Path | None = None
+    manual_state: FaceState = field(default_factory=FaceState)
+
+    @classmethod
+    def build(cls, face_spec: str = "default", mapping_path=None, resolution: int | None = None,
+              library_path=None, emotions_path=None, combine: str = "sum", variant: str = "smooth",
+              rig_path=None, mapping=None) -> "Pipeline":
+        """Load the face, rig, AU library, emotions and mapping named by the options."""
+        from .model import Deformer, load_face
+
+        face, rig = load_face(face_spec, resolution=resolution, rig_path=rig_path)
+        deformer = Deformer(face, rig, combine=combine, variant=variant)
+        library_path = Path(library_path) if library_path else default_library_path(face_spec)
+        resolver = None
+        library = None
+        if library_path is not None:
+            from .facs import Resolver, load_emotions, load_library
+
+            library = load_library(library_path)
+            emotions_path = Path(emotions_path) if emotions_path else config_path("emotions.toml")
+            emotions = load_emotions(emotions_path, library) if emotions_path.exists() else None
+            resolver = Resolver(library, deformer.muscle_names, deformer.sides, emotions)
+        engine = None
+        if mapping is None and mapping_path is not None:
+            from .mapping import load_mapping
+
+            aus = set(library.aus) if library is not None else None
+            emotion_names = set(resolver_emotions(resolver)) if resolver is not None else None
+            mapping = load_mapping(mapping_path, muscles=set(deformer.muscle_names), aus=aus,
+                                   emotions=emotion_names)
+        if mapping is not None:
+            from .mapping import MappingEngine
+
+            engine = MappingEngine(mapping)
+        return cls(face, rig, deformer, resolver, engine, library_path)
+
+    # --- per event / per frame ----------------------------------------------------------------
+    def feed(self, event: ControlEvent) -> list:
+        """Apply one control event; returns the actions the outside world must carry out."""
+        if self.engine is None:
+            return []
+        return list(self.engine.handle(event) or [])
+
+    @property
+    def state(self) -> FaceState:
+        return self.engine.state if self.engine is not None else self.manual_state
+
+    def activations(self) -> tuple[dict[str, float], float]:
+        """The muscle activations and jaw value for the current state."""
+        state = self.state
+        if self.resolver is not None:
+            return self.resolver.resolve(state)
+        return dict(state.muscles), float(state.jaw)
+
+    def vertices(self) -> np.ndarray:
+        activations, jaw = self.activations()
+        return self.deformer.deform(activations, jaw)
+
+
+def resolver_emotions(resolver) -> list[str]:
+    emotions = getattr(resolver, "emotions", None) or {}
+    return list(emotions)
+
+
+def frame_time(start_ns: int, k: int, fps: float) -> int:
+    """The deadline of frame k, in integer monotonic nanoseconds."""
+    if float(fps).is_integer():
+        return start_ns + (k * NS_PER_S) // int(fps)
+    return start_ns + int(round(k * NS_PER_S / fps))
+
+
+def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start_ns: int,
+           end_ns: int | None = None, first_ns: int | None = None) -> Iterator[tuple[int, int, np.ndarray]]:
+    """Yield (k, t_ns, vertices): frame k, at frame_time(start_ns, k, fps), includes exactly the
+    events with t_ns <= its deadline. Frames run until the first one at or past end_ns (default:
+    the last event); frames before first_ns are computed for their events but not yielded."""
+    ordered = sorted(events, key=lambda e: e.t_ns)  # stable: equal times keep arrival order
+    if end_ns is None:
+        end_ns = ordered[-1].t_ns if ordered else start_ns
+    i, k = 0, 0
+    while True:
+        t = frame_time(start_ns, k, fps)
+        while i < len(ordered) and ordered[i].t_ns <= t:
+            pipeline.feed(ordered[i])
+            i += 1
+        if first_ns is None or t >= first_ns:
+            yield k, t, pipeline.vertices()
+        if t >= end_ns:
+            return
+        k += 1
