@@ -34,6 +34,7 @@ class Pipeline:
     resolver: object | None = None
     engine: object | None = None
     library_path: Path | None = None
+    emotions: dict | None = None
     manual_state: FaceState = field(default_factory=FaceState)
 
     @classmethod
@@ -48,6 +49,7 @@ class Pipeline:
         library_path = Path(library_path) if library_path else default_library_path(face_spec)
         resolver = None
         library = None
+        emotions = None
         if library_path is not None:
             from .facs import Resolver, load_emotions, load_library
 
@@ -60,14 +62,22 @@ class Pipeline:
             from .mapping import load_mapping
 
             aus = set(library.aus) if library is not None else None
-            emotion_names = set(resolver_emotions(resolver)) if resolver is not None else None
+            emotion_names = set(emotions) if emotions else None
             mapping = load_mapping(mapping_path, muscles=set(deformer.muscle_names), aus=aus,
                                    emotions=emotion_names)
         if mapping is not None:
             from .mapping import MappingEngine
 
             engine = MappingEngine(mapping)
-        return cls(face, rig, deformer, resolver, engine, library_path)
+        return cls(face, rig, deformer, resolver, engine, library_path, emotions)
+
+    def reload_library(self) -> None:
+        """Read the AU library again (after the editor stored an AU)."""
+        from .facs import Resolver, load_library
+
+        if self.library_path is not None:
+            library = load_library(self.library_path)
+            self.resolver = Resolver(library, self.deformer.muscle_names, self.deformer.sides, self.emotions)
 
     # --- per event / per frame ----------------------------------------------------------------
     def feed(self, event: ControlEvent) -> list:
@@ -90,11 +100,6 @@ class Pipeline:
     def vertices(self) -> np.ndarray:
         activations, jaw = self.activations()
         return self.deformer.deform(activations, jaw)
-
-
-def resolver_emotions(resolver) -> list[str]:
-    emotions = getattr(resolver, "emotions", None) or {}
-    return list(emotions)
 
 
 def frame_time(start_ns: int, k: int, fps: float) -> int:

@@ -1,0 +1,68 @@
+"""Live puppeteering: devices in, a living face out, the take logged."""
+from __future__ import annotations
+
+import json
+import sys
+
+from fas_control.errors import FasError
+
+
+def add_arguments(p):
+    p.add_argument("--device", action="append", metavar="ALIAS=SPEC", help="a device (repeatable); "
+                   "default: the mapping's [devices] table")
+    p.add_argument("--mapping", required=True, help="mapping file (configs/mappings/*.toml)")
+    p.add_argument("--face", default="default", help="default | waters:PATH | mesh:PATH")
+    p.add_argument("--resolution", type=int, help="default-face vertex count")
+    p.add_argument("--rig", help="rig file (for mesh: faces)")
+    p.add_argument("--library", help="AU library (default: configs/au/<face>.toml)")
+    p.add_argument("--record", metavar="LOG", help="record the take to this log file")
+    p.add_argument("--fps", type=float, default=60.0)
+    p.add_argument("--size", type=int, default=512, help="rendered frame size in pixels (square)")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--window", action="store_true", help="show a desktop window")
+    out.add_argument("--preview", type=int, metavar="PORT", help="browser preview on http://127.0.0.1:PORT/")
+    out.add_argument("--headless", action="store_true", help="no display output (tests, recording)")
+    p.add_argument("--host", default="127.0.0.1", help="preview address (default 127.0.0.1 only)")
+    p.add_argument("--video", metavar="FILE", help="also write the rendered frames to an MP4 or PNG folder")
+    p.add_argument("--seconds", type=float, help="stop after this many seconds")
+    p.add_argument("--summary", metavar="FILE", help="write the take's summary as JSON")
+    p.add_argument("--quiet", action="store_true", help="no status line")
+
+
+def run(args):
+    from fas_control.live import LiveSession
+    from fas_control.live.outputs import PreviewServer, VideoOutput, WindowOutput
+    from fas_control.live.setup import device_specs, open_readers, parse_device_args, stop_on_signals
+    from fas_control.pipeline import Pipeline
+
+    pipeline = Pipeline.build(args.face, mapping_path=args.mapping, resolution=args.resolution,
+                              library_path=args.library, rig_path=args.rig)
+    specs = device_specs(pipeline.engine.mapping if pipeline.engine is not None else None,
+                         parse_device_args(args.device))
+    outputs = []
+    session = None
+    try:
+        if args.window:
+            outputs.append(WindowOutput())
+        if args.preview is not None:
+            preview = PreviewServer(args.preview, args.host, status=lambda: session.status() if session else {})
+            outputs.append(preview)
+            print(f"preview: {preview.url}", file=sys.stderr)
+        if args.video:
+            outputs.append(VideoOutput(args.video, args.fps))
+        readers = open_readers(specs)
+    except BaseException:
+        for out in outputs:
+            out.close()
+        raise
+    header = {"mapping": str(args.mapping), "face": args.face, "resolution": args.resolution,
+              "rig": getattr(pipeline.rig, "name", None)}
+    session = LiveSession(pipeline, readers, fps=args.fps, outputs=outputs, record_path=args.record,
+                          header=header, size=(args.size, args.size),
+                          status_stream=None if args.quiet else sys.stderr)
+    with stop_on_signals(session.stop_event):
+        summary = session.run(duration_s=args.seconds)
+    if args.summary:
+        with open(args.summary, "w") as fh:
+            json.dump(summary.as_dict(), fh, indent=1)
+    return 0

@@ -1,0 +1,62 @@
+"""Emotion presets (`configs/emotions.toml`): named AU combinations after the EMFACS prototypes."""
+from __future__ import annotations
+
+import re
+import tomllib
+import warnings
+from pathlib import Path
+
+from ..errors import ConfigError, FasError
+from .expression import parse_expression, split_key
+from .library import AULibrary, _line_finder
+
+
+class MissingAUWarning(UserWarning):
+    """An emotion preset uses an AU the library (the face's muscles) cannot produce."""
+
+
+class Emotions(dict):
+    """name -> {AU key: intensity}; `.missing` lists, per emotion, the AU keys dropped for lack of a library AU."""
+
+    def __init__(self, presets=(), missing=None, path=None):
+        super().__init__(presets)
+        self.missing: dict[str, list[str]] = dict(missing or {})
+        self.path = path
+
+
+def load_emotions(path, library: AULibrary | None = None) -> Emotions:
+    """Read emotion presets; with a library, drop (and warn about) AUs it lacks and keep the rest."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(path, None, None, "emotions file not found") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"line (\d+)", str(exc))
+        raise ConfigError(path, int(m.group(1)) if m else None, None, f"not valid TOML: {exc}") from None
+    line_of = _line_finder(text)
+    table = data.get("emotion")
+    if not isinstance(table, dict) or not table:
+        raise ConfigError(path, line_of("emotion"), "emotion", "expected a table [emotion] of name = \"6+12\"")
+    presets, missing = {}, {}
+    for name, expression in table.items():
+        if isinstance(expression, dict) and "aus" in expression:
+            expression = expression["aus"]
+        try:
+            aus = parse_expression(expression)
+        except FasError as exc:
+            raise ConfigError(path, line_of("emotion", name) or line_of(f"emotion.{name}"),
+                              f"emotion.{name}", str(exc)) from None
+        if library is not None:
+            lacking = [k for k in aus if split_key(k)[1] not in library.aus]
+            if lacking:
+                message = (f"{path}:{line_of('emotion', name) or line_of(f'emotion.{name}')}: emotion '{name}' "
+                           f"uses AU {', '.join(lacking)}, which library '{library.rig}' cannot produce; "
+                           "using the rest")
+                warnings.warn(message, MissingAUWarning, stacklevel=2)
+                missing[name] = lacking
+                aus = {k: v for k, v in aus.items() if k not in lacking}
+        presets[name] = aus
+    return Emotions(presets, missing, path)

@@ -1,0 +1,251 @@
+"""AU library files (`configs/au/<rig>.toml`): load with validation, write atomically with a backup."""
+from __future__ import annotations
+
+import math
+import os
+import re
+import shutil
+import tempfile
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Mapping
+
+from ..errors import ConfigError, FasError
+
+AU_MIN, AU_MAX = 1, 64
+MUSCLE_MIN, MUSCLE_MAX = 0.0, 2.0
+JAW_MIN, JAW_MAX = 0.0, 4.0
+
+# FACS names of the AUs this project ships (issue 3); other numbers are named by the user.
+FACS_NAMES = {
+    1: "Inner Brow Raiser", 2: "Outer Brow Raiser", 4: "Brow Lowerer", 6: "Cheek Raiser",
+    7: "Lid Tightener", 9: "Nose Wrinkler", 10: "Upper Lip Raiser", 12: "Lip Corner Puller",
+    15: "Lip Corner Depressor", 23: "Lip Tightener", 24: "Lip Pressor", 25: "Lips Part",
+    26: "Jaw Drop", 27: "Mouth Stretch", 43: "Eyes Closed", 45: "Blink", 46: "Wink",
+}
+
+
+@dataclass(frozen=True)
+class AUEntry:
+    """One AU at full intensity: muscle activations (0..2) and the jaw value (0..4)."""
+
+    number: int
+    name: str
+    muscles: dict[str, float] = field(default_factory=dict)
+    jaw: float = 0.0
+
+
+@dataclass
+class AULibrary:
+    """The AUs of one rig, keyed by AU number; `path` is where it was loaded from (or None)."""
+
+    rig: str
+    aus: dict[int, AUEntry] = field(default_factory=dict)
+    path: Path | None = None
+    description: str = ""
+
+    def muscles_used(self) -> list[str]:
+        """Every muscle name any AU uses, sorted."""
+        return sorted({m for e in self.aus.values() for m in e.muscles})
+
+
+def default_au_name(number: int) -> str:
+    """The FACS name of a shipped AU, else `AU n`."""
+    return FACS_NAMES.get(number, f"AU {number}")
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def check_au_number(number, where: str = "AU") -> int:
+    """The AU number as an int in 1..64, else FasError."""
+    try:
+        n = int(str(number).strip())
+    except ValueError:
+        raise FasError(f"{where}: AU number {number!r} is not a whole number") from None
+    if not AU_MIN <= n <= AU_MAX:
+        raise FasError(f"{where}: AU number {n} is outside {AU_MIN}..{AU_MAX}")
+    return n
+
+
+def validate_entry(entry: AUEntry, muscle_names: Iterable[str] | None = None) -> list[tuple[str, str]]:
+    """Problems with one AU as (field, message) pairs; empty when it is valid."""
+    problems: list[tuple[str, str]] = []
+    if not (isinstance(entry.number, int) and AU_MIN <= entry.number <= AU_MAX):
+        problems.append(("number", f"must be a whole number {AU_MIN}..{AU_MAX}, got {entry.number!r}"))
+    if not isinstance(entry.name, str) or not entry.name.strip():
+        problems.append(("name", "must be a non-empty string"))
+    known = set(muscle_names) if muscle_names is not None else None
+    for muscle, value in entry.muscles.items():
+        if known is not None and muscle not in known:
+            problems.append((f"muscles.{muscle}", f"unknown muscle (rig has: {', '.join(sorted(known))})"))
+        elif not _is_number(value) or not MUSCLE_MIN <= value <= MUSCLE_MAX:
+            problems.append((f"muscles.{muscle}", f"must be a number {MUSCLE_MIN}..{MUSCLE_MAX}, got {value!r}"))
+    if not _is_number(entry.jaw) or not JAW_MIN <= entry.jaw <= JAW_MAX:
+        problems.append(("jaw", f"must be a number {JAW_MIN}..{JAW_MAX}, got {entry.jaw!r}"))
+    return problems
+
+
+def _line_finder(text: str):
+    """A function (table, key) -> 1-based line of `key` inside TOML table `[table]` (or its header)."""
+    lines = text.splitlines()
+    header_re = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
+
+    def norm(name: str) -> str:
+        return ".".join(p.strip().strip('"').strip("'") for p in name.split("."))
+
+    def find(table: str | None, key: str | None = None) -> int | None:
+        current, header_line = None, None
+        for i, line in enumerate(lines, 1):
+            m = header_re.match(line)
+            if m:
+                current = norm(m.group(1))
+                if current == table and key is None:
+                    return i
+                if current == table:
+                    header_line = i
+                continue
+            if current == table and key is not None and re.match(rf"^\s*[\"']?{re.escape(key)}[\"']?\s*=", line):
+                return i
+            if current == table and key is not None and "=" in line and re.search(rf"\b{re.escape(key)}\b\s*=", line):
+                return i
+        return header_line
+
+    return find
+
+
+def load_library(path, muscle_names: Iterable[str] | None = None) -> AULibrary:
+    """Read and validate an AU library file; ConfigError (file:line: field: message) on any problem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(path, None, None, "AU library file not found") from None
+    return parse_library(text, path, muscle_names)
+
+
+def parse_library(text: str, path, muscle_names: Iterable[str] | None = None) -> AULibrary:
+    """Parse library TOML text (`path` is only for messages)."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"line (\d+)", str(exc))
+        raise ConfigError(path, int(m.group(1)) if m else None, None, f"not valid TOML: {exc}") from None
+    line_of = _line_finder(text)
+    rig = data.get("rig")
+    if not isinstance(rig, str) or not rig:
+        raise ConfigError(path, line_of(None, "rig"), "rig", "must name the rig (a non-empty string)")
+    table = data.get("au", {})
+    if not isinstance(table, dict):
+        raise ConfigError(path, line_of(None, "au"), "au", "must be a table of AU numbers")
+    muscle_names = list(muscle_names) if muscle_names is not None else None
+    aus: dict[int, AUEntry] = {}
+    for key, body in table.items():
+        where = f"au.{key}"
+        if not re.fullmatch(r"\d+", key) or not AU_MIN <= int(key) <= AU_MAX:
+            raise ConfigError(path, line_of(where), where, f"AU number must be {AU_MIN}..{AU_MAX}")
+        if not isinstance(body, dict):
+            raise ConfigError(path, line_of(None, key), where, "must be a table")
+        unknown = set(body) - {"name", "muscles", "jaw", "note"}
+        if unknown:
+            k = sorted(unknown)[0]
+            raise ConfigError(path, line_of(where, k), f"{where}.{k}", "unknown field (known: name, muscles, jaw, note)")
+        muscles = body.get("muscles", {})
+        if not isinstance(muscles, dict):
+            raise ConfigError(path, line_of(where, "muscles"), f"{where}.muscles", "must be a table muscle = value")
+        entry = AUEntry(int(key), body.get("name", default_au_name(int(key))),
+                        {str(m): v for m, v in muscles.items()}, body.get("jaw", 0.0))
+        problems = validate_entry(entry, muscle_names)
+        if problems:
+            fld, message = problems[0]
+            sub = fld.split(".", 1)[-1]
+            line = line_of(where, sub) or line_of(f"{where}.muscles", sub) or line_of(where)
+            raise ConfigError(path, line, f"{where}.{fld}", message)
+        aus[entry.number] = AUEntry(entry.number, entry.name,
+                                    {m: float(v) for m, v in entry.muscles.items()}, float(entry.jaw))
+    return AULibrary(rig=rig, aus=dict(sorted(aus.items())), path=path,
+                     description=str(data.get("description", "")))
+
+
+def _toml_string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+
+
+def _toml_key(k: str) -> str:
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else _toml_string(k)
+
+
+def dumps_library(library: AULibrary) -> str:
+    """The library as TOML text, AUs in number order, zero activations left out."""
+    out = ["# AU library: each AU at full intensity; muscles 0.0..2.0, jaw 0.0..4.0 (docs/facs.md).",
+           f"rig = {_toml_string(library.rig)}"]
+    if library.description:
+        out.append(f"description = {_toml_string(library.description)}")
+    for number, entry in sorted(library.aus.items()):
+        muscles = ", ".join(f"{_toml_key(m)} = {float(v)!r}" for m, v in sorted(entry.muscles.items()) if v != 0)
+        out += ["", f"[au.{number}]", f"name = {_toml_string(entry.name)}",
+                f"muscles = {{ {muscles} }}" if muscles else "muscles = {}",
+                f"jaw = {float(entry.jaw)!r}"]
+    return "\n".join(out) + "\n"
+
+
+def _write_file(fh, text: str) -> None:
+    """Write and flush to disk (split out so tests can interrupt a save midway)."""
+    fh.write(text.encode("utf-8"))
+    fh.flush()
+    os.fsync(fh.fileno())
+
+
+def save_library(library: AULibrary, path=None, muscle_names: Iterable[str] | None = None) -> Path:
+    """Validate, then write atomically: temp file in the same folder, fsync, old file kept as PATH.bak, rename."""
+    path = Path(path if path is not None else library.path)
+    for entry in library.aus.values():
+        problems = validate_entry(entry, muscle_names)
+        if problems:
+            fld, message = problems[0]
+            raise FasError(f"{path}: AU {entry.number}: {fld}: {message}; nothing written")
+    text = dumps_library(library)
+    parse_library(text, path, muscle_names)  # what we write must read back
+    folder = path.parent if str(path.parent) else Path(".")
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            _write_file(fh, text)
+        if path.exists():
+            bak_fd, bak_tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".baktmp", dir=folder)
+            os.close(bak_fd)
+            try:
+                shutil.copy2(path, bak_tmp)
+                os.replace(bak_tmp, path.with_name(path.name + ".bak"))
+            except BaseException:
+                Path(bak_tmp).unlink(missing_ok=True)
+                raise
+        os.replace(tmp_name, path)
+    except BaseException:
+        Path(tmp_name).unlink(missing_ok=True)
+        raise
+    try:
+        dir_fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(dir_fd)
+        finally:
+            os.close(dir_fd)
+    except OSError:
+        pass
+    library.path = path
+    return path
+
+
+def library_with(library: AULibrary, entries: Mapping[int, AUEntry | None]) -> AULibrary:
+    """A copy of the library with AUs replaced (entry) or removed (None)."""
+    aus = dict(library.aus)
+    for number, entry in entries.items():
+        if entry is None:
+            aus.pop(number, None)
+        else:
+            aus[number] = entry
+    return AULibrary(library.rig, dict(sorted(aus.items())), library.path, library.description)

@@ -1,0 +1,134 @@
+"""TakeWriter: a background thread writes the take log; `write` only puts on a queue."""
+from __future__ import annotations
+
+import gzip
+import os
+import queue
+import shutil
+import threading
+import time
+from pathlib import Path
+
+from fas_control.errors import FasError
+from fas_control.events import ControlEvent
+
+from .format import END, check_header, encode, event_record
+
+FLUSH_INTERVAL_S = 0.1  # at most this much of a take is lost on kill -9 or power loss
+_CLOSE = object()
+
+
+class TakeWriter:
+    """Writes a take log (JSON Lines) from a background thread.
+
+    `write(event)` and `write_record(type, **fields)` never block (a SimpleQueue put). The thread
+    flushes and fsyncs whenever data is pending and FLUSH_INTERVAL_S has passed since the last
+    flush, so at most the last 100 ms are lost, and fsync runs at most every 100 ms.
+    """
+
+    def __init__(self, path, header: dict, *, compress: bool = False, flush_interval: float = FLUSH_INTERVAL_S):
+        self.path = Path(path)
+        self.header = check_header(dict(header), str(self.path))
+        self.compress = compress
+        self.flush_interval = flush_interval
+        self.final_path = self.path
+        self.events_written = 0
+        self.records_written = 0
+        self.flushes = 0
+        self.error: BaseException | None = None
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._closed = False
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._file = open(self.path, "wb")
+        self._file.write(encode(self.header))
+        self._sync()
+        self._thread = threading.Thread(target=self._run, name=f"take-writer:{self.path.name}", daemon=True)
+        self._thread.start()
+
+    # --- producer side (frame loop, reader threads) ------------------------------------------
+    def write(self, event: ControlEvent) -> None:
+        """Queue one control event for the log; never blocks."""
+        self._queue.put(event)
+
+    def write_record(self, type: str, **fields) -> None:
+        """Queue another record, e.g. write_record("frame", index=k, t_ns=deadline)."""
+        fields["type"] = type
+        self._queue.put(fields)
+
+    def close(self, *, compress: bool | None = None) -> Path:
+        """Write the end record, flush, stop the thread; gzip the file if asked. Returns the final path."""
+        if self._closed:
+            return self.final_path
+        self._closed = True
+        self._queue.put({"type": END, "t_ns": time.monotonic_ns()})
+        self._queue.put(_CLOSE)
+        self._thread.join()
+        self._file.close()
+        if self.error is not None:
+            raise FasError(f"{self.path}: writing the take failed: {self.error}")
+        if self.compress if compress is None else compress:
+            self.final_path = compress_file(self.path)
+        return self.final_path
+
+    def __enter__(self) -> "TakeWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # --- the writer thread -------------------------------------------------------------------
+    def _run(self) -> None:
+        last_flush = time.monotonic()
+        pending = False
+        while True:
+            try:
+                if pending:
+                    item = self._queue.get(timeout=max(0.0, last_flush + self.flush_interval - time.monotonic()))
+                else:
+                    item = self._queue.get()
+            except queue.Empty:
+                item = None
+            if item is _CLOSE:
+                self._sync()
+                return
+            if item is not None:
+                pending = self._write_item(item) or pending
+            if pending and time.monotonic() - last_flush >= self.flush_interval:
+                self._sync()
+                self.flushes += 1
+                last_flush = time.monotonic()
+                pending = False
+
+    def _write_item(self, item) -> bool:
+        if self.error is not None:
+            return False
+        try:
+            if isinstance(item, ControlEvent):
+                self._file.write(encode(event_record(item)))
+                self.events_written += 1
+            else:
+                self._file.write(encode(item))
+            self.records_written += 1
+            return True
+        except (OSError, ValueError, TypeError) as exc:  # disk full, NaN value: kept and reported at close
+            self.error = exc
+            return False
+
+    def _sync(self) -> None:
+        try:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        except OSError as exc:
+            self.error = self.error or exc
+
+
+def compress_file(path) -> Path:
+    """Gzip a finished take to PATH.gz (atomically) and remove the plain file."""
+    path = Path(path)
+    target = path.with_name(path.name + ".gz")
+    tmp = target.with_name(target.name + ".part")
+    with open(path, "rb") as src, gzip.open(tmp, "wb", compresslevel=6) as dst:
+        shutil.copyfileobj(src, dst, 1 << 20)
+    os.replace(tmp, target)
+    path.unlink()
+    return target
