@@ -35,6 +35,7 @@ class Pipeline:
     engine: object | None = None
     library_path: Path | None = None
     emotions: dict | None = None
+    mapping: object | None = None
     manual_state: FaceState = field(default_factory=FaceState)
 
     @classmethod
@@ -69,7 +70,7 @@ class Pipeline:
             from .mapping import MappingEngine
 
             engine = MappingEngine(mapping)
-        return cls(face, rig, deformer, resolver, engine, library_path, emotions)
+        return cls(face, rig, deformer, resolver, engine, library_path, emotions, mapping)
 
     def reload_library(self) -> None:
         """Read the AU library again (after the editor stored an AU)."""
@@ -128,3 +129,22 @@ def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start
         if t >= end_ns:
             return
         k += 1
+
+
+@dataclass(frozen=True)
+class FrameMark:
+    """A frame the live loop computed: its index and deadline (logged between the events)."""
+
+    k: int
+    t_ns: int
+
+
+def frames_from_marks(items: Iterable[ControlEvent | FrameMark], pipeline: Pipeline,
+                      first_ns: int | None = None) -> Iterator[tuple[int, int, np.ndarray]]:
+    """Replay a live take exactly: events in log order, one frame at each logged frame mark."""
+    for item in items:
+        if isinstance(item, FrameMark):
+            if first_ns is None or item.t_ns >= first_ns:
+                yield item.k, item.t_ns, pipeline.vertices()
+        else:
+            pipeline.feed(item)

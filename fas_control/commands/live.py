@@ -37,7 +37,7 @@ def run(args):
 
     pipeline = Pipeline.build(args.face, mapping_path=args.mapping, resolution=args.resolution,
                               library_path=args.library, rig_path=args.rig)
-    specs = device_specs(pipeline.engine.mapping if pipeline.engine is not None else None,
+    specs = device_specs(pipeline.mapping,
                          parse_device_args(args.device))
     outputs = []
     session = None

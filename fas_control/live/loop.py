@@ -97,13 +97,15 @@ class LiveSession:
 
     def __init__(self, pipeline: Pipeline, readers: dict, fps: float = 60.0, outputs=(),
                  record_path=None, header: dict | None = None, size: tuple[int, int] = (512, 512),
-                 render: bool = True, status_every: float = 1.0, status_stream=None, takes_dir="takes"):
+                 render: bool = True, status_every: float = 1.0, status_stream=None, takes_dir="takes",
+                 frame_taps=()):
         self.pipeline, self.readers, self.fps = pipeline, dict(readers), float(fps)
         self.outputs, self.size, self.render = list(outputs), size, render
         self.record_path = Path(record_path) if record_path else None
         self.header = dict(header or {})
         self.status_every, self.status_stream = status_every, status_stream
         self.takes_dir = Path(takes_dir)
+        self.frame_taps = list(frame_taps)  # callables (k, t_ns, vertices), on the frame loop thread
         self.stats = LiveStats()
         self.stop_event = threading.Event()
         self._queue: queue.SimpleQueue[ControlEvent] = queue.SimpleQueue()
@@ -215,12 +217,16 @@ class LiveSession:
                 if self._writer is not None:
                     self._writer.write_record("frame", k=k, t_ns=deadline)
                 self.stats.frame_computed()
+                for tap in self.frame_taps:
+                    tap(k, deadline, vertices)
                 if worker is not None:
                     worker.submit(k, deadline, vertices, due[0].t_ns if due else None)
                 k += 1
                 if self.status_stream is not None and time.monotonic_ns() >= next_status:
                     next_status += int(self.status_every * 1e9)
                     print("\r" + self.status_line(), end="", file=self.status_stream, flush=True)
+                if any(getattr(out, "closed", False) for out in self.outputs):  # a window was closed
+                    break
         finally:
             for reader in self.readers.values():
                 reader.stop()
