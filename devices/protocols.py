@@ -75,10 +75,10 @@ class _Parser:
         self._bipolar = frozenset(bipolar)
         self._on_bad = on_bad
 
-    def _bad(self, kind: str, detail: str) -> None:
-        self.counters[kind] += 1
+    def _bad(self, kind: str, detail: str, n: int = 1) -> None:
+        self.counters[kind] += n
         if self._on_bad is not None:
-            self._on_bad(kind, detail)
+            self._on_bad(kind, detail, n)
 
     def _event(self, t_ns: int, control: str, raw, out: list) -> None:
         if self._last.get(control) == raw:
@@ -255,8 +255,7 @@ class CobsFrameParser(_Parser):
         if self._seq is not None:
             gap = (seq - self._seq - 1) & 0xFF
             if gap:
-                self._bad("dropped", f"sequence jumped {self._seq} -> {seq}")
-                self.counters["dropped"] += gap - 1
+                self._bad("dropped", f"{gap} frames lost (sequence {self._seq} -> {seq})", gap)
         self._seq = seq
         self.frames += 1
         for ch, value in struct.iter_unpack("<BH", payload[3:expected - 2]):
@@ -264,3 +263,52 @@ class CobsFrameParser(_Parser):
                 self._bad("out_of_range", f"ch{ch}={value} outside {self.lo}..{self.hi}")
                 continue
             self._event(t_ns, f"ch{ch}", value, out)
+
+
+class Backoff:
+    """Retry delays that double from `first` up to `cap` seconds (cap <= 0.5 s keeps resumption under 1 s)."""
+
+    def __init__(self, first: float = 0.05, cap: float = 0.5):
+        self.first, self.cap, self.delay = first, cap, first
+
+    def next(self) -> float:
+        delay, self.delay = self.delay, min(self.delay * 2, self.cap)
+        return delay
+
+    def reset(self) -> None:
+        self.delay = self.first
+
+
+class ReaderSupport:
+    """Mixin for DeviceReader subclasses: bad-input counting + rate-limited logging, and hooks run
+    by start() and stop() (a `sim:` spec starts and stops its simulated box with them)."""
+
+    def _init_support(self) -> None:
+        self._closers: list = []
+        self._starters: list = []
+        self._bad_log = BadInputLog(self.alias)
+
+    def add_closer(self, fn) -> None:
+        """Call fn() after the reader has stopped."""
+        self._closers.append(fn)
+
+    def add_starter(self, fn) -> None:
+        """Call fn() once the reader thread has started."""
+        self._starters.append(fn)
+
+    def start(self, emit) -> None:
+        super().start(emit)
+        for fn in self._starters:
+            fn()
+
+    def _on_bad(self, kind: str, detail: str, n: int = 1) -> None:
+        self._count(kind, n)
+        self._bad_log.report(kind, detail)
+
+    def stop(self, timeout: float = 2.0) -> None:
+        super().stop(timeout)
+        while self._closers:
+            try:
+                self._closers.pop()()
+            except Exception as exc:  # a twin that fails to stop must not stop the others
+                LOG.warning("%s: closing: %s", self.alias, exc)

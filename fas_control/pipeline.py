@@ -87,6 +87,11 @@ class Pipeline:
             return []
         return list(self.engine.handle(event) or [])
 
+    def tick(self, t_ns: int) -> None:
+        """Advance time-based filters (One Euro smoothing) to a frame's time."""
+        if self.engine is not None:
+            self.engine.tick(t_ns)
+
     @property
     def state(self) -> FaceState:
         return self.engine.state if self.engine is not None else self.manual_state
@@ -124,6 +129,7 @@ def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start
         while i < len(ordered) and ordered[i].t_ns <= t:
             pipeline.feed(ordered[i])
             i += 1
+        pipeline.tick(t)
         if first_ns is None or t >= first_ns:
             yield k, t, pipeline.vertices()
         if t >= end_ns:
@@ -144,6 +150,7 @@ def frames_from_marks(items: Iterable[ControlEvent | FrameMark], pipeline: Pipel
     """Replay a live take exactly: events in log order, one frame at each logged frame mark."""
     for item in items:
         if isinstance(item, FrameMark):
+            pipeline.tick(item.t_ns)
             if first_ns is None or item.t_ns >= first_ns:
                 yield item.k, item.t_ns, pipeline.vertices()
         else:

@@ -28,12 +28,16 @@ FACS_NAMES = {
 
 @dataclass(frozen=True)
 class AUEntry:
-    """One AU at full intensity: muscle activations (0..2) and the jaw value (0..4)."""
+    """One AU at full intensity: muscle activations (0..2) and the jaw value (0..4).
+
+    `unilateral` ("left"/"right") marks an AU that is one-sided by definition (46 wink): the
+    unprefixed number then means that side only; `L`/`R` still pick a side."""
 
     number: int
     name: str
     muscles: dict[str, float] = field(default_factory=dict)
     jaw: float = 0.0
+    unilateral: str | None = None
 
 
 @dataclass
@@ -85,6 +89,8 @@ def validate_entry(entry: AUEntry, muscle_names: Iterable[str] | None = None) ->
             problems.append((f"muscles.{muscle}", f"must be a number {MUSCLE_MIN}..{MUSCLE_MAX}, got {value!r}"))
     if not _is_number(entry.jaw) or not JAW_MIN <= entry.jaw <= JAW_MAX:
         problems.append(("jaw", f"must be a number {JAW_MIN}..{JAW_MAX}, got {entry.jaw!r}"))
+    if entry.unilateral not in (None, "left", "right"):
+        problems.append(("unilateral", f"must be \"left\" or \"right\", got {entry.unilateral!r}"))
     return problems
 
 
@@ -149,15 +155,15 @@ def parse_library(text: str, path, muscle_names: Iterable[str] | None = None) ->
             raise ConfigError(path, line_of(where), where, f"AU number must be {AU_MIN}..{AU_MAX}")
         if not isinstance(body, dict):
             raise ConfigError(path, line_of(None, key), where, "must be a table")
-        unknown = set(body) - {"name", "muscles", "jaw", "note"}
+        unknown = set(body) - {"name", "muscles", "jaw", "unilateral"}
         if unknown:
             k = sorted(unknown)[0]
-            raise ConfigError(path, line_of(where, k), f"{where}.{k}", "unknown field (known: name, muscles, jaw, note)")
+            raise ConfigError(path, line_of(where, k), f"{where}.{k}", "unknown field (known: name, muscles, jaw, unilateral)")
         muscles = body.get("muscles", {})
         if not isinstance(muscles, dict):
             raise ConfigError(path, line_of(where, "muscles"), f"{where}.muscles", "must be a table muscle = value")
         entry = AUEntry(int(key), body.get("name", default_au_name(int(key))),
-                        {str(m): v for m, v in muscles.items()}, body.get("jaw", 0.0))
+                        {str(m): v for m, v in muscles.items()}, body.get("jaw", 0.0), body.get("unilateral"))
         problems = validate_entry(entry, muscle_names)
         if problems:
             fld, message = problems[0]
@@ -165,7 +171,8 @@ def parse_library(text: str, path, muscle_names: Iterable[str] | None = None) ->
             line = line_of(where, sub) or line_of(f"{where}.muscles", sub) or line_of(where)
             raise ConfigError(path, line, f"{where}.{fld}", message)
         aus[entry.number] = AUEntry(entry.number, entry.name,
-                                    {m: float(v) for m, v in entry.muscles.items()}, float(entry.jaw))
+                                    {m: float(v) for m, v in entry.muscles.items()}, float(entry.jaw),
+                                    entry.unilateral)
     return AULibrary(rig=rig, aus=dict(sorted(aus.items())), path=path,
                      description=str(data.get("description", "")))
 
@@ -178,18 +185,56 @@ def _toml_key(k: str) -> str:
     return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else _toml_string(k)
 
 
-def dumps_library(library: AULibrary) -> str:
-    """The library as TOML text, AUs in number order, zero activations left out."""
+def dumps_library(library: AULibrary, previous_text: str | None = None) -> str:
+    """The library as TOML text, zero activations left out; with `previous_text`, its comments and layout are kept."""
+    if previous_text is not None:
+        try:
+            return _update_text(library, previous_text)
+        except Exception:  # an unreadable old file is replaced by fresh text
+            pass
     out = ["# AU library: each AU at full intensity; muscles 0.0..2.0, jaw 0.0..4.0 (docs/facs.md).",
            f"rig = {_toml_string(library.rig)}"]
     if library.description:
         out.append(f"description = {_toml_string(library.description)}")
     for number, entry in sorted(library.aus.items()):
-        muscles = ", ".join(f"{_toml_key(m)} = {float(v)!r}" for m, v in sorted(entry.muscles.items()) if v != 0)
+        muscles = ", ".join(f"{_toml_key(m)} = {float(v)!r}" for m, v in entry.muscles.items() if v != 0)
         out += ["", f"[au.{number}]", f"name = {_toml_string(entry.name)}",
                 f"muscles = {{ {muscles} }}" if muscles else "muscles = {}",
                 f"jaw = {float(entry.jaw)!r}"]
+        if entry.unilateral:
+            out.append(f"unilateral = {_toml_string(entry.unilateral)}")
     return "\n".join(out) + "\n"
+
+
+def _update_text(library: AULibrary, previous_text: str) -> str:
+    """Edit the previous file in place with tomlkit: unchanged AUs keep their text and comments."""
+    import tomlkit
+
+    doc = tomlkit.parse(previous_text)
+    old = parse_library(previous_text, library.path or "library").aus
+    if doc.get("rig") != library.rig:
+        doc["rig"] = library.rig
+    if "au" not in doc:
+        doc["au"] = tomlkit.table(is_super_table=True)
+    table = doc["au"]
+    for key in [k for k in table.keys() if int(k) not in library.aus]:
+        del table[key]
+    for number, entry in library.aus.items():
+        if old.get(number) == entry:
+            continue
+        body = table[str(number)] if str(number) in table else tomlkit.table()
+        body["name"] = entry.name
+        muscles = tomlkit.inline_table()
+        muscles.update({m: float(v) for m, v in entry.muscles.items() if v != 0})
+        body["muscles"] = muscles
+        body["jaw"] = float(entry.jaw)
+        if entry.unilateral:
+            body["unilateral"] = entry.unilateral
+        elif "unilateral" in body:
+            del body["unilateral"]
+        if str(number) not in table:
+            table[str(number)] = body
+    return tomlkit.dumps(doc)
 
 
 def _write_file(fh, text: str) -> None:
@@ -207,8 +252,10 @@ def save_library(library: AULibrary, path=None, muscle_names: Iterable[str] | No
         if problems:
             fld, message = problems[0]
             raise FasError(f"{path}: AU {entry.number}: {fld}: {message}; nothing written")
-    text = dumps_library(library)
-    parse_library(text, path, muscle_names)  # what we write must read back
+    previous = path.read_text(encoding="utf-8") if path.exists() else None
+    text = dumps_library(library, previous)
+    if parse_library(text, path, muscle_names).aus != library.aus:
+        text = dumps_library(library)  # the in-place edit did not round-trip: write fresh text
     folder = path.parent if str(path.parent) else Path(".")
     folder.mkdir(parents=True, exist_ok=True)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)

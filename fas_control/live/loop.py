@@ -213,6 +213,7 @@ class LiveSession:
                     deadline = frame_time(t0, k, self.fps)
                 due = self._drain(deadline)
                 self._apply(due)
+                self.pipeline.tick(deadline)
                 vertices = self.pipeline.vertices()
                 if self._writer is not None:
                     self._writer.write_record("frame", k=k, t_ns=deadline)

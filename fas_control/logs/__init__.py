@@ -2,7 +2,7 @@
 MIDI files as replay sources, export AU CSV and MIDI. The format is in docs/logs.md."""
 from .format import FORMAT_NAME, FORMAT_VERSION, SUPPORTED_MAJOR, make_header
 from .reader import Take, read_source, read_take
-from .writer import TakeWriter, compress_file
+from .writer import TakeWriter, compress_file, write_take
 
 __all__ = ["FORMAT_NAME", "FORMAT_VERSION", "SUPPORTED_MAJOR", "make_header", "Take", "read_take",
-           "read_source", "TakeWriter", "compress_file"]
+           "read_source", "TakeWriter", "compress_file", "write_take"]

@@ -23,39 +23,58 @@ EVENT_FIELDS = ("t_ns", "device", "control", "raw", "value", "kind")
 
 def make_header(*, devices=(), mapping_path=None, mapping_text=None, face="default", rig=None,
                 start_ns: int | None = None, **extra) -> dict:
-    """A take header: format version, devices [{alias, spec}], mapping (path, text, sha256),
-    face spec, rig identity, monotonic start time and wall-clock start."""
-    mapping = None
-    if mapping_path is not None or mapping_text is not None:
-        if mapping_text is None:
-            mapping_text = Path(mapping_path).read_text(encoding="utf-8")
-        mapping = {"path": str(mapping_path) if mapping_path is not None else None,
-                   "sha256": hashlib.sha256(mapping_text.encode("utf-8")).hexdigest(),
-                   "text": mapping_text}
-    header = {
-        "type": HEADER,
-        "format": FORMAT_NAME,
-        "version": FORMAT_VERSION,
-        "start_ns": time.monotonic_ns() if start_ns is None else int(start_ns),
-        "wall_start": datetime.now(timezone.utc).isoformat(timespec="milliseconds"),
-        "devices": [_device_entry(d) for d in devices],
-        "mapping": mapping,
-        "face": face,
-        "rig": rig,
-        "program": {"name": "fas-control", "version": __version__, "python": platform.python_version(),
-                    "host": platform.node(), "pid": os.getpid()},
-    }
-    header.update(extra)
+    """A take header: format version, devices {alias: spec}, mapping (path, sha256, text),
+    face spec, rig identity, monotonic start time and wall-clock start; extra fields ride along."""
+    return normalize_header({"devices": devices, "mapping": mapping_path, "mapping_text": mapping_text,
+                             "face": face, "rig": rig, "start_ns": start_ns, **extra})
+
+
+def normalize_header(given: dict) -> dict:
+    """Fill a caller's header (e.g. the live loop's) into a full header record: format fields,
+    start times, program identity; devices as {alias: spec}; the mapping file embedded."""
+    given = dict(given)
+    mapping_text = given.pop("mapping_text", None)
+    header = {"type": HEADER, "format": FORMAT_NAME, "version": FORMAT_VERSION}
+    header.update({k: v for k, v in given.items() if k not in ("type", "format", "version")})
+    if header.get("start_ns") is None:
+        header["start_ns"] = time.monotonic_ns()
+    header.setdefault("wall_start", datetime.now(timezone.utc).isoformat(timespec="milliseconds"))
+    header["devices"] = _devices_table(header.get("devices") or ())
+    header["mapping"] = _mapping_entry(header.get("mapping"), mapping_text)
+    header.setdefault("face", "default")
+    header.setdefault("rig", None)
+    header.setdefault("program", {"name": "fas-control", "version": __version__,
+                                  "python": platform.python_version(), "host": platform.node(),
+                                  "pid": os.getpid()})
     return header
 
 
-def _device_entry(d) -> dict:
-    """A device as {alias, spec}: from a dict, an (alias, spec) pair or a DeviceReader."""
-    if isinstance(d, dict):
-        return dict(d)
-    if isinstance(d, (tuple, list)):
-        return {"alias": d[0], "spec": d[1]}
-    return {"alias": getattr(d, "alias", str(d)), "spec": getattr(d, "spec", str(d))}
+def _devices_table(devices) -> dict:
+    """{alias: spec} from a dict, (alias, spec) pairs, {alias, spec} dicts or DeviceReaders."""
+    if isinstance(devices, dict):
+        return {str(a): str(s) for a, s in devices.items()}
+    table = {}
+    for d in devices:
+        if isinstance(d, dict):
+            table[str(d["alias"])] = str(d["spec"])
+        elif isinstance(d, (tuple, list)):
+            table[str(d[0])] = str(d[1])
+        else:
+            table[str(getattr(d, "alias", d))] = str(getattr(d, "spec", d))
+    return table
+
+
+def _mapping_entry(mapping, text: str | None):
+    """The mapping used, as {path, sha256, text}, so a replay has it even if the file changed."""
+    if isinstance(mapping, dict) or (mapping is None and text is None):
+        return mapping
+    path = None if mapping is None else str(mapping)
+    if text is None:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError:
+            return {"path": path, "sha256": None, "text": None}
+    return {"path": path, "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(), "text": text}
 
 
 def event_record(event: ControlEvent) -> dict:
@@ -64,9 +83,17 @@ def event_record(event: ControlEvent) -> dict:
             "raw": event.raw, "value": event.value, "kind": event.kind}
 
 
+def _plain(value):
+    """numpy scalars and arrays (a device may hand them over) as plain JSON values."""
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
 def encode(record: dict) -> bytes:
     """One record as a compact JSON line (floats keep their exact repr, so replays are bit-exact)."""
-    return (json.dumps(record, separators=(",", ":"), ensure_ascii=False, allow_nan=False) + "\n").encode("utf-8")
+    return (json.dumps(record, separators=(",", ":"), ensure_ascii=False, allow_nan=False, default=_plain)
+            + "\n").encode("utf-8")
 
 
 def event_from_record(rec: dict) -> ControlEvent:

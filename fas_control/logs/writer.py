@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import gzip
+import logging
 import os
 import queue
 import shutil
@@ -12,8 +13,9 @@ from pathlib import Path
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
-from .format import END, check_header, encode, event_record
+from .format import END, check_header, encode, event_record, normalize_header
 
+log = logging.getLogger("fas_control.logs")
 FLUSH_INTERVAL_S = 0.1  # at most this much of a take is lost on kill -9 or power loss
 _CLOSE = object()
 
@@ -28,20 +30,24 @@ class TakeWriter:
 
     def __init__(self, path, header: dict, *, compress: bool = False, flush_interval: float = FLUSH_INTERVAL_S):
         self.path = Path(path)
-        self.header = check_header(dict(header), str(self.path))
+        self.header = check_header(normalize_header(header), str(self.path))
         self.compress = compress
         self.flush_interval = flush_interval
         self.final_path = self.path
         self.events_written = 0
         self.records_written = 0
         self.flushes = 0
+        self.skipped = 0  # records that could not be encoded (e.g. a NaN value); see skip_reason
+        self.skip_reason = ""
         self.error: BaseException | None = None
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._closed = False
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "wb")
-        self._file.write(encode(self.header))
-        self._sync()
+        self._wrote_end = False
+        try:  # opened here so a bad path fails at once; the thread writes
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._file = open(self.path, "wb")
+        except OSError as exc:
+            raise FasError(f"{self.path}: cannot write the take log: {exc.strerror or exc}") from None
         self._thread = threading.Thread(target=self._run, name=f"take-writer:{self.path.name}", daemon=True)
         self._thread.start()
 
@@ -51,21 +57,24 @@ class TakeWriter:
         self._queue.put(event)
 
     def write_record(self, type: str, **fields) -> None:
-        """Queue another record, e.g. write_record("frame", index=k, t_ns=deadline)."""
-        fields["type"] = type
-        self._queue.put(fields)
+        """Queue another record, e.g. write_record("frame", k=k, t_ns=deadline)."""
+        self._wrote_end = self._wrote_end or type == END
+        self._queue.put({"type": type, **fields})
 
     def close(self, *, compress: bool | None = None) -> Path:
         """Write the end record, flush, stop the thread; gzip the file if asked. Returns the final path."""
         if self._closed:
             return self.final_path
         self._closed = True
-        self._queue.put({"type": END, "t_ns": time.monotonic_ns()})
+        if not self._wrote_end:
+            self._queue.put({"type": END, "t_ns": time.monotonic_ns()})
         self._queue.put(_CLOSE)
         self._thread.join()
         self._file.close()
         if self.error is not None:
             raise FasError(f"{self.path}: writing the take failed: {self.error}")
+        if self.skipped:
+            log.warning("%s: %d records could not be written (%s)", self.path, self.skipped, self.skip_reason)
         if self.compress if compress is None else compress:
             self.final_path = compress_file(self.path)
         return self.final_path
@@ -78,8 +87,9 @@ class TakeWriter:
 
     # --- the writer thread -------------------------------------------------------------------
     def _run(self) -> None:
-        last_flush = time.monotonic()
-        pending = False
+        last_flush = time.monotonic() - self.flush_interval
+        pending = self._write_item(self.header)
+        self.records_written = 0
         while True:
             try:
                 if pending:
@@ -110,7 +120,11 @@ class TakeWriter:
                 self._file.write(encode(item))
             self.records_written += 1
             return True
-        except (OSError, ValueError, TypeError) as exc:  # disk full, NaN value: kept and reported at close
+        except (ValueError, TypeError) as exc:  # one unwritable record (a NaN value): skipped and counted
+            self.skipped += 1
+            self.skip_reason = f"{type(exc).__name__}: {exc}"
+            return False
+        except OSError as exc:  # disk full, device gone: kept and reported at close
             self.error = exc
             return False
 
@@ -132,3 +146,18 @@ def compress_file(path) -> Path:
     os.replace(tmp, target)
     path.unlink()
     return target
+
+
+def write_take(path, take, *, compress: bool = False) -> Path:
+    """Write a whole Take (e.g. an imported OpenFace CSV or MIDI file) as a take log."""
+    writer = TakeWriter(path, take.header, compress=compress)
+    records = sorted(take.records, key=lambda r: r.get("t_ns", 0) if isinstance(r.get("t_ns"), int) else 0)
+    for event in take.events:
+        while records and isinstance(records[0].get("t_ns"), int) and records[0]["t_ns"] < event.t_ns:
+            rec = dict(records.pop(0))
+            writer.write_record(rec.pop("type"), **rec)
+        writer.write(event)
+    for rec in records:
+        rec = dict(rec)
+        writer.write_record(rec.pop("type"), **rec)
+    return writer.close()

@@ -6,41 +6,56 @@ import scipy.sparse
 
 
 def corner_incidence(faces: np.ndarray, n_vertices: int) -> scipy.sparse.csr_matrix:
-    """Sparse (n_vertices, 3 * n_faces) matrix: entry (v, 3f + k) is 1 where corner k of face f is v."""
+    """Sparse (n_vertices, 3 * n_faces) matrix: entry (v, k * n_faces + f) is 1 where corner k of face f is v."""
     faces = np.asarray(faces, dtype=np.int64)
     n_corners = faces.size
     return scipy.sparse.csr_matrix(
-        (np.ones(n_corners), (faces.ravel(), np.arange(n_corners))), shape=(n_vertices, n_corners))
+        (np.ones(n_corners), (faces.T.ravel(), np.arange(n_corners))), shape=(n_vertices, n_corners))
 
 
-def face_normals(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Unit face normals (M, 3) and the raw cross products (twice the area vectors)."""
-    tri = vertices[faces]
-    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    length = np.linalg.norm(cross, axis=1, keepdims=True)
-    return np.divide(cross, length, out=np.zeros_like(cross), where=length > 0), cross
+def face_incidence(faces: np.ndarray, n_vertices: int) -> scipy.sparse.csr_matrix:
+    """Sparse (n_vertices, n_faces) matrix: 1 where the vertex is a corner of the face."""
+    faces = np.asarray(faces, dtype=np.int64)
+    return scipy.sparse.csr_matrix(
+        (np.ones(faces.size), (faces.ravel(), np.repeat(np.arange(len(faces)), 3))),
+        shape=(n_vertices, len(faces)))
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", a, b)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # np.cross is about twice as slow for (M, 3) inputs
+    return np.stack([a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1],
+                     a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2],
+                     a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]], axis=1)
+
+
+def _normalize(vectors: np.ndarray) -> np.ndarray:
+    length = np.sqrt(_dot(vectors, vectors))[:, None]
+    return np.divide(vectors, length, out=np.zeros_like(vectors), where=length > 0)
+
+
+def triangle_edges(vertices: np.ndarray, corner_indices) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Edge vectors e0 = p1 - p0, e1 = p2 - p1, e2 = p0 - p2, each (M, 3)."""
+    p0, p1, p2 = (np.take(vertices, index, axis=0) for index in corner_indices)
+    return p1 - p0, p2 - p1, p0 - p2
 
 
 def corner_angles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Interior angle (M, 3) of every triangle at each of its corners."""
-    tri = vertices[faces]
-    to_next = np.roll(tri, -1, axis=1) - tri
-    to_prev = np.roll(tri, 1, axis=1) - tri
-    sine = np.linalg.norm(np.cross(to_next, to_prev), axis=2)
-    cosine = np.einsum("mki,mki->mk", to_next, to_prev)
-    return np.arctan2(sine, cosine)
-
-
-def _normalize(vectors: np.ndarray) -> np.ndarray:
-    length = np.linalg.norm(vectors, axis=1, keepdims=True)
-    return np.divide(vectors, length, out=np.zeros_like(vectors), where=length > 0)
+    e0, e1, e2 = triangle_edges(vertices, np.asarray(faces).T)
+    double_area = np.sqrt(_dot(c := _cross(e0, e1), c))
+    # corner k lies between edge k and the reversed edge k-1; |a x b| is 2 * area at every corner
+    return np.arctan2(double_area[:, None], -np.stack([_dot(e0, e2), _dot(e1, e0), _dot(e2, e1)], axis=1))
 
 
 class VertexNormals:
     """Vertex normals for a fixed topology: `normals = VertexNormals(faces, n)(vertices)`.
 
     weighting="angle" (trimesh's `vertex_normals`) weights each face normal by the corner angle;
-    "area" sums the raw cross products (cheaper, area-weighted).
+    "area" sums the raw cross products (area-weighted, about a third cheaper).
     """
 
     def __init__(self, faces: np.ndarray, n_vertices: int, weighting: str = "angle"):
@@ -49,19 +64,21 @@ class VertexNormals:
         self.faces = np.asarray(faces, dtype=np.int64)
         self.n_vertices = int(n_vertices)
         self.weighting = weighting
+        self._corner_indices = [np.ascontiguousarray(column) for column in self.faces.T]
         self.corners = corner_incidence(self.faces, self.n_vertices)
-        self.vertex_faces = scipy.sparse.csr_matrix(
-            (np.ones(self.faces.size), (self.faces.ravel(), np.repeat(np.arange(len(self.faces)), 3))),
-            shape=(self.n_vertices, len(self.faces)))
+        self.vertex_faces = face_incidence(self.faces, self.n_vertices)
 
     def __call__(self, vertices: np.ndarray) -> np.ndarray:
         """Unit normals (N, 3) float64 for `vertices` (N, 3); zero where a vertex has no area."""
         vertices = np.asarray(vertices, dtype=np.float64)
         if vertices.shape != (self.n_vertices, 3):
             raise ValueError(f"vertices must have shape ({self.n_vertices}, 3), not {vertices.shape}")
-        unit, cross = face_normals(vertices, self.faces)
+        e0, e1, e2 = triangle_edges(vertices, self._corner_indices)
+        cross = _cross(e0, e1)
         if self.weighting == "area":
             return _normalize(self.vertex_faces @ cross)
-        weights = corner_angles(vertices, self.faces)
-        per_corner = (weights[:, :, None] * unit[:, None, :]).reshape(-1, 3)
+        double_area = np.sqrt(_dot(cross, cross))
+        unit = cross / np.where(double_area > 0, double_area, 1.0)[:, None]
+        cosine_terms = [-_dot(e0, e2), -_dot(e1, e0), -_dot(e2, e1)]
+        per_corner = np.concatenate([np.arctan2(double_area, c)[:, None] * unit for c in cosine_terms])
         return _normalize(self.corners @ per_corner)

@@ -1,0 +1,155 @@
+"""Validate config files (mappings, rigs, AU libraries, emotion presets, device profiles, landmarks)."""
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+import warnings
+from pathlib import Path
+
+from fas_control.errors import ConfigError, ConfigErrors, FasError
+from fas_control.paths import REPO_ROOT, config_path
+
+KINDS = ("mapping", "rig", "au library", "emotions", "device profile", "landmarks")
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("files", nargs="+", metavar="FILE",
+                        help="config files to check (a folder means every *.toml under it)")
+
+
+def run(args) -> int:
+    """Print every problem as `file:line: field: message`; exit 1 if there is one."""
+    failed = False
+    for path in expand(args.files):
+        kind, problems = check_file(path)
+        for line in problems:
+            print(line)
+        if problems:
+            failed = True
+        else:
+            print(f"{path}: ok ({kind})")
+    return 1 if failed else 0
+
+
+def expand(names) -> list[Path]:
+    """Files as given; folders become their *.toml files, sorted."""
+    out: list[Path] = []
+    for name in names:
+        path = Path(name)
+        out.extend(sorted(path.rglob("*.toml")) if path.is_dir() else [path])
+    return out
+
+
+def detect_kind(data: dict) -> str | None:
+    """Which kind of config a parsed TOML file is, from its tables."""
+    if "devices" in data or "binding" in data:
+        return "mapping"
+    if "muscle" in data or "jaw" in data:
+        return "rig"
+    if isinstance(data.get("au"), dict):
+        return "au library"
+    if "emotion" in data:
+        return "emotions"
+    if "transport" in data and "controls" in data:
+        return "device profile"
+    if data and all(_is_landmark_value(v) for v in data.values()):
+        return "landmarks"
+    return None
+
+
+def check_file(path: Path) -> tuple[str | None, list[str]]:
+    """(kind, problem lines) for one file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        return None, [f"{path}: cannot read: {exc.strerror or exc}"]
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"line (\d+)", str(exc))
+        return None, [str(ConfigError(path, int(m.group(1)) if m else 0, None, f"not valid TOML: {exc}"))]
+    kind = detect_kind(data)
+    if kind is None:
+        return None, [f"{path}: cannot tell what kind of config this is (one of: {', '.join(KINDS)})"]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")   # e.g. emotion presets naming AUs a face lacks: not errors
+            CHECKERS[kind](path, data)
+    except ConfigErrors as exc:
+        return kind, [str(e) for e in exc.errors]
+    except FasError as exc:
+        return kind, [line if line.startswith(str(path)) else f"{path}: {line}" for line in str(exc).splitlines()]
+    except ImportError as exc:
+        return kind, [f"{path}: cannot check a {kind}: {exc}"]
+    return kind, []
+
+
+def _is_landmark_value(value) -> bool:
+    if isinstance(value, int) and not isinstance(value, bool):
+        return True
+    return (isinstance(value, list) and len(value) == 3
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value))
+
+
+# --- one checker per kind ---------------------------------------------------------------------------
+def _check_mapping(path: Path, data: dict) -> None:
+    from fas_control.mapping import load_mapping
+    from fas_control.mapping.config import names_for_face
+    face = data.get("face") if isinstance(data.get("face"), str) else None
+    muscles, aus, emotions = names_for_face(face or "default")
+    known = (config_path("rigs", f"{face}.toml").exists() or config_path("au", f"{face}.toml").exists()
+             or (REPO_ROOT / "fas_control" / "model" / "faces" / f"{face}.py").exists()) if face else True
+    if not known:
+        raise ConfigErrors([ConfigError(path, _line_of(path, "face"), "face",
+                                        f"no rig or AU library for face {face!r} "
+                                        f"({config_path('rigs', face + '.toml')})")])
+    load_mapping(path, muscles=muscles, aus=aus, emotions=emotions)
+
+
+def _check_rig(path: Path, data: dict) -> None:
+    from fas_control.model.rig import load_rig
+    load_rig(path)
+
+
+def _check_library(path: Path, data: dict) -> None:
+    from fas_control.facs import load_library
+    muscles = None
+    rig_name = data.get("rig")
+    if isinstance(rig_name, str) and config_path("rigs", f"{rig_name}.toml").exists():
+        from fas_control.mapping.config import rig_muscle_names
+        try:
+            muscles = rig_muscle_names(config_path("rigs", f"{rig_name}.toml"))
+        except FasError:
+            muscles = None   # the rig's own problems are reported when the rig is checked
+    load_library(path, muscle_names=muscles)
+
+
+def _check_emotions(path: Path, data: dict) -> None:
+    from fas_control.facs import load_emotions
+    load_emotions(path)
+
+
+def _check_profile(path: Path, data: dict) -> None:
+    from devices.profiles import load_profile
+    load_profile(path)
+
+
+def _check_landmarks(path: Path, data: dict) -> None:
+    problems = []
+    for name, value in data.items():
+        bad = (isinstance(value, int) and value < 0) or (
+            isinstance(value, list) and not all(math.isfinite(float(x)) for x in value))
+        if bad:
+            problems.append(ConfigError(path, _line_of(path, name), name, "must be a vertex index >= 0 or [x, y, z]"))
+    if problems:
+        raise ConfigErrors(problems)
+
+
+CHECKERS = {"mapping": _check_mapping, "rig": _check_rig, "au library": _check_library,
+            "emotions": _check_emotions, "device profile": _check_profile, "landmarks": _check_landmarks}
+
+
+def _line_of(path: Path, key: str) -> int:
+    from fas_control.mapping.config import key_lines
+    return key_lines(path.read_text(encoding="utf-8")).get((key,), 0)

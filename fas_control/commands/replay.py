@@ -1,0 +1,111 @@
+"""Replay a take (log, OpenFace CSV or MIDI file) live or offline to a video / PNG folder."""
+from __future__ import annotations
+
+import sys
+import time
+
+from fas_control.errors import FasError
+
+
+def add_arguments(p):
+    p.add_argument("log", metavar="LOG", help="take log (.jsonl[.gz]), OpenFace CSV (.csv) or MIDI file (.mid)")
+    p.add_argument("--mapping", help="replay through this mapping instead of the one the take recorded")
+    p.add_argument("--face", help="face spec (default: the take's face, else default)")
+    p.add_argument("--resolution", type=int, help="default-face vertex count")
+    p.add_argument("--rig", help="rig file (for mesh: faces)")
+    p.add_argument("--library", help="AU library (default: configs/au/<face>.toml)")
+    p.add_argument("--from", dest="from_s", type=float, metavar="T", help="start T seconds into the take")
+    p.add_argument("--to", dest="to_s", type=float, metavar="T", help="stop T seconds into the take")
+    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="play X times faster (default 1)")
+    p.add_argument("--fps", type=float, help="frame rate (default: the take's, else 30)")
+    p.add_argument("--size", type=int, default=512, help="frame size in pixels (square)")
+    p.add_argument("--out", metavar="FILE", help="render offline, as fast as possible, to an MP4 or a PNG folder")
+    p.add_argument("--device", default="midi", help="device alias for the events of a .mid file (default midi)")
+    out = p.add_mutually_exclusive_group()
+    out.add_argument("--window", action="store_true", help="real time: show a desktop window")
+    out.add_argument("--preview", type=int, metavar="PORT", help="real time: browser preview on PORT")
+    out.add_argument("--headless", action="store_true", help="real time without display (timing only)")
+    p.add_argument("--host", default="127.0.0.1", help="preview address")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or notes")
+    from fas_control.render import add_gl_argument
+
+    add_gl_argument(p)
+
+
+def _load(args):
+    from fas_control.logs import read_source
+    from fas_control.logs.replay import build_pipeline
+
+    take = read_source(args.log, device=args.device)
+    pipeline, notes = build_pipeline(take, args.mapping, args.face, resolution=args.resolution,
+                                     library_path=args.library, rig_path=args.rig)
+    if not args.quiet:
+        for line in take.problems + notes:
+            print(f"replay: {line}", file=sys.stderr)
+    fps = args.fps or float(take.header.get("fps") or 30.0)
+    return take, pipeline, fps
+
+
+def run(args):
+    take, pipeline, fps = _load(args)
+    if args.out:
+        return render_offline(take, pipeline, fps, args)
+    return replay_realtime(take, pipeline, fps, args)
+
+
+def render_offline(take, pipeline, fps, args) -> int:
+    """Every frame, in order, as fast as the machine can, with a progress bar."""
+    from fas_control.logs.replay import frame_count, render_to_video, replay_frames
+
+    total = frame_count(take, fps, args.from_s, args.to_s, args.speed)
+    frames = replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed)
+    platform = None if getattr(args, "gl", "auto") == "auto" else args.gl
+    written = render_to_video(frames, pipeline.face, args.out, fps, args.size, platform, total, not args.quiet)
+    if not args.quiet:
+        print(f"replay: {written} frames at {fps:g} fps -> {args.out}", file=sys.stderr)
+    return 0
+
+
+def replay_realtime(take, pipeline, fps, args) -> int:
+    """Frames at their (speed-scaled) times on the wall clock, to the live outputs; late frames are skipped."""
+    from fas_control.live.loop import RenderWorker
+    from fas_control.live.outputs import PreviewServer, WindowOutput
+    from fas_control.live.stats import LiveStats
+    from fas_control.logs.replay import replay_frames
+
+    outputs = []
+    if args.window:
+        outputs.append(WindowOutput(title=f"fas-control replay {args.log}"))
+    elif args.preview is not None:
+        outputs.append(PreviewServer(args.preview, args.host))
+        print(f"preview: {outputs[-1].url}", file=sys.stderr)
+    stats = LiveStats()
+    worker = RenderWorker(pipeline.face, args.size, args.size, outputs, stats) if outputs else None
+    period_ns = 1e9 / fps
+    wall0 = first_t = None
+    shown = skipped = 0
+    try:
+        for k, t_ns, vertices in replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed):
+            if wall0 is None:
+                wall0, first_t = time.monotonic_ns(), t_ns
+            target = wall0 + (t_ns - first_t)
+            now = time.monotonic_ns()
+            if now < target:
+                time.sleep((target - now) / 1e9)
+            elif now - target > period_ns:
+                skipped += 1
+                continue
+            stats.frame_computed()
+            if worker is not None:
+                worker.submit(k, t_ns, vertices, None)
+            shown += 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if worker is not None:
+            worker.close()
+        for out in outputs:
+            out.close()
+    if not args.quiet:
+        print(f"replay: {shown} frames shown, {skipped} late frames skipped", file=sys.stderr)
+    return 0

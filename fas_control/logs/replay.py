@@ -1,0 +1,227 @@
+"""Replay a take through the same pipeline as live input: frames are a pure function of the events."""
+from __future__ import annotations
+
+import re
+import tempfile
+from fractions import Fraction
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from fas_control.errors import FasError
+from fas_control.events import ControlEvent
+
+from .reader import Take
+
+NS_PER_S = 1_000_000_000
+_AU_CONTROL = re.compile(r"([LR]?)AU(\d+)\Z")
+
+
+def au_mapping(take: Take, known_aus=None):
+    """An in-memory fas_control.mapping.Mapping binding each AU control of the take (`AU12`,
+    `LAU12`) straight to its AU, linear 0..1: what an OpenFace stream replays through.
+    AUs outside known_aus (AU numbers) are left out."""
+    from fas_control.mapping import Binding, DeviceEntry, Mapping, parse_target
+
+    pairs = sorted({(e.device, e.control) for e in take.events if _AU_CONTROL.match(e.control)})
+    specs = take.header.get("devices") or {}
+    devices = {d: DeviceEntry(str(specs.get(d, f"replay:{d}"))) for d in sorted({d for d, _ in pairs})}
+    bindings = []
+    for device, control in pairs:
+        side, number = _AU_CONTROL.match(control).groups()
+        if known_aus is None or int(number) in known_aus:
+            bindings.append(Binding(device, control, f"{device}.{control}", parse_target(f"{side}AU{int(number)}")))
+    return Mapping(Path(f"<AU stream of {take.path or 'take'}>"), "AU stream (direct)", devices, bindings)
+
+
+def is_au_stream(take: Take) -> bool:
+    """True when every event is an AU control (an OpenFace import), so no mapping is needed."""
+    return bool(take.events) and all(_AU_CONTROL.match(e.control) for e in take.events)
+
+
+def mapping_for_take(take: Take, mapping_path=None) -> tuple[Path | None, list[str]]:
+    """The mapping file to replay with: --mapping, else the take's mapping file if unchanged, else the
+    copy embedded in the header (written to a temporary file). None for an AU stream without one."""
+    if mapping_path is not None:
+        return Path(mapping_path), []
+    entry = take.header.get("mapping")
+    if isinstance(entry, str):
+        entry = {"path": entry, "text": None, "sha256": None}
+    if not entry:
+        if is_au_stream(take) or not take.events:
+            return None, []
+        raise FasError(f"{take.path}: the take records no mapping; give --mapping FILE")
+    path = Path(entry["path"]) if entry.get("path") else None
+    text = entry.get("text")
+    if path is not None and path.exists() and (text is None or path.read_text(encoding="utf-8") == text):
+        return path, []
+    if text is None:
+        raise FasError(f"{take.path}: mapping {path} no longer exists and the take holds no copy; give --mapping FILE")
+    fd, tmp = tempfile.mkstemp(prefix="take-mapping-", suffix=".toml")
+    with open(fd, "w", encoding="utf-8") as fh:
+        fh.write(text)
+    note = (f"mapping {path} changed since the take; replaying with the copy in the log"
+            if path is not None and path.exists() else "replaying with the mapping copy in the log")
+    return Path(tmp), [note]
+
+
+def build_pipeline(take: Take, mapping_path=None, face_spec: str | None = None, **options):
+    """A Pipeline for the take: its face (or face_spec), its mapping (or mapping_path), or direct
+    AU binding for an AU stream. Returns (pipeline, notes)."""
+    from fas_control.pipeline import Pipeline
+
+    face_spec = face_spec or take.header.get("face") or "default"
+    options.setdefault("resolution", take.header.get("resolution"))
+    path, notes = mapping_for_take(take, mapping_path)
+    if path is not None:
+        return Pipeline.build(face_spec, mapping_path=path, **options), notes
+    from fas_control.mapping import MappingEngine
+
+    pipeline = Pipeline.build(face_spec, **options)
+    library = getattr(pipeline.resolver, "library", None)
+    known = set(library.aus) if library is not None else None
+    if known is not None:
+        controls = sorted({e.control for e in take.events if int(_AU_CONTROL.match(e.control).group(2)) not in known})
+        notes += [f"{take.path}: {c}: AU{int(c.lstrip('LRAU'))} is not in the face's AU library; ignored"
+                  for c in controls]
+    pipeline.mapping = au_mapping(take, known)
+    pipeline.engine = MappingEngine(pipeline.mapping)
+    notes.append("AU controls bound straight to AUs (no mapping in the take)")
+    return pipeline, notes
+
+
+def frame_origin(take: Take, fps: float) -> int:
+    """Frame 0's time: the live loop's `start` record when the take was recorded at this fps
+    (so replayed frames fall on the live frame deadlines), else the header's start_ns."""
+    for rec in take.records:
+        if rec.get("type") == "start" and isinstance(rec.get("t_ns"), int):
+            if rec.get("fps") in (None, fps) and take.header.get("fps") in (None, fps):
+                return rec["t_ns"]
+            break
+    return take.start_ns
+
+
+def _scale(t_ns: int, origin: int, speed: Fraction) -> int:
+    """A take time moved to replay time at `speed` (exact integer arithmetic)."""
+    return origin + ((t_ns - origin) * speed.denominator) // speed.numerator
+
+
+def speed_fraction(speed) -> Fraction:
+    value = Fraction(str(speed))
+    if value <= 0:
+        raise FasError(f"--speed {speed}: must be greater than 0")
+    return value
+
+
+def replay_window(take: Take, fps: float, from_s=None, to_s=None, speed=1.0):
+    """(events, origin, first_ns, end_ns) on replay time: events scaled by speed, the window in ns."""
+    speed = speed_fraction(speed)
+    origin = frame_origin(take, fps)
+    end = take.end_ns
+    first_ns = origin + int(Fraction(str(from_s)) * NS_PER_S) if from_s is not None else None
+    end_ns = origin + int(Fraction(str(to_s)) * NS_PER_S) if to_s is not None else end
+    if first_ns is not None and first_ns > max(end_ns, end):
+        raise FasError(f"--from {from_s}: the take is only {(end - origin) / 1e9:.3f} s long")
+    if first_ns is not None and end_ns < first_ns:
+        raise FasError(f"--to {to_s} is before --from {from_s}")
+    if speed != 1:
+        events = [ControlEvent(_scale(e.t_ns, origin, speed), e.device, e.control, e.raw, e.value, e.kind)
+                  for e in take.events]
+        first_ns = None if first_ns is None else _scale(first_ns, origin, speed)
+        end_ns = _scale(end_ns, origin, speed)
+    else:
+        events = list(take.events)
+    if to_s is not None:
+        events = [e for e in events if e.t_ns <= end_ns]
+    return events, origin, first_ns, end_ns
+
+
+def replay_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed=1.0
+                  ) -> Iterator[tuple[int, int, np.ndarray]]:
+    """(k, t_ns, vertices) for each replayed frame, via fas_control.pipeline.frames."""
+    from fas_control.pipeline import frames
+
+    events, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
+    return frames(events, pipeline, fps, origin, end_ns=end_ns, first_ns=first_ns)
+
+
+def frame_count(take: Take, fps: float, from_s=None, to_s=None, speed=1.0) -> int:
+    """How many frames replay_frames yields (for the progress bar)."""
+    from fas_control.pipeline import frame_time
+
+    _, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
+    k_end = _first_k_at(origin, end_ns, fps, frame_time)
+    k_first = 0 if first_ns is None else _first_k_at(origin, first_ns, fps, frame_time)
+    return max(0, k_end - k_first + 1)
+
+
+def _first_k_at(origin: int, t_ns: int, fps: float, frame_time) -> int:
+    k = max(0, int((t_ns - origin) * fps // NS_PER_S) - 1)
+    while frame_time(origin, k, fps) < t_ns:
+        k += 1
+    return k
+
+
+def state_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed=1.0):
+    """(k, t_ns, FaceState copy) per frame, the same frame grid as replay_frames without deforming."""
+    from fas_control.pipeline import frame_time
+
+    events, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
+    ordered = sorted(events, key=lambda e: e.t_ns)
+    i, k = 0, 0
+    while True:
+        t = frame_time(origin, k, fps)
+        while i < len(ordered) and ordered[i].t_ns <= t:
+            pipeline.feed(ordered[i])
+            i += 1
+        if first_ns is None or t >= first_ns:
+            yield k, t, pipeline.state.copy()
+        if t >= end_ns:
+            return
+        k += 1
+
+
+def render_to_video(frames, face, out, fps: float, size: int, platform: str | None = None,
+                    total: int | None = None, progress: bool = False) -> int:
+    """Render (k, t_ns, vertices) frames in this thread and encode them on another (a small bounded
+    queue keeps order and memory), to an MP4 or a PNG folder. Returns the number of frames written."""
+    import queue
+    import sys
+    import threading
+
+    from tqdm import tqdm
+
+    from fas_control.render import Renderer, VideoWriter
+
+    writer = VideoWriter(out, fps)
+    images: queue.Queue = queue.Queue(maxsize=8)
+    failure: list[BaseException] = []
+
+    def encode():
+        while (image := images.get()) is not None:
+            if not failure:
+                try:
+                    writer.append(image)
+                except BaseException as exc:  # reported in the rendering thread
+                    failure.append(exc)
+
+    encoder = threading.Thread(target=encode, name="replay-encoder", daemon=True)
+    encoder.start()
+    count = 0
+    try:
+        with Renderer(face, size, size, platform=platform) as renderer, \
+                tqdm(total=total, unit="frame", disable=not progress, file=sys.stderr, desc="replay") as bar:
+            for _, _, vertices in frames:
+                if failure:
+                    break
+                images.put(renderer.render(vertices).copy())
+                count += 1
+                bar.update(1)
+    finally:
+        images.put(None)
+        encoder.join()
+        writer.close()
+    if failure:
+        raise FasError(f"{out}: writing the video failed: {failure[0]}")
+    return count

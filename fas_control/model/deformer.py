@@ -1,0 +1,222 @@
+"""Deformer: a face + rig -> deformed vertices, combining muscles by sum, sequential or average."""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+try:  # y += A @ x in place, without temporaries (scipy's own CSR kernel)
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - other scipy layouts
+    _csr_matvec = None
+
+from ..errors import FasError
+from . import jaw as jaw_math
+from . import muscles as mm
+
+COMBINE_MODES = ("sum", "sequential", "average")
+MUSCLE_RANGE = (0.0, 2.0)
+JAW_RANGE = (0.0, 4.0)
+_FUNCTIONS = {"linear": mm.linear, "sheet": mm.sheet,
+              "sphincter_mouth": mm.sphincter_mouth, "sphincter_eye": mm.sphincter_eye}
+_SCALED = {"sheet", "sphincter_mouth", "sphincter_eye"}  # take the rig unit and the smooth margin
+
+
+def muscle_displacement(muscle, points, a=1.0, variant="smooth", unit=1.0) -> np.ndarray:
+    """Displacement (N, 3) of one aligned rig muscle at `points` for activation `a`."""
+    kwargs = dict(muscle.params)
+    if muscle.type in _SCALED:
+        kwargs.update(unit=unit, margin=muscle.margin)
+    return _FUNCTIONS[muscle.type](points, **kwargs, a=a, variant=variant)
+
+
+class Deformer:
+    """Deforms one face with one rig; `deform` / `deform_vector` return fresh (N, 3) float64 arrays."""
+
+    def __init__(self, face, rig, combine: str = "sum", variant: str = "smooth"):
+        if combine not in COMBINE_MODES:
+            raise FasError(f"combine must be one of {', '.join(COMBINE_MODES)}, not '{combine}'")
+        if variant not in mm.VARIANTS:
+            raise FasError(f"variant must be one of {', '.join(mm.VARIANTS)}, not '{variant}'")
+        self.face, self.combine, self.variant = face, combine, variant
+        self.rig = rig.aligned_to(face)
+        self.rest = np.ascontiguousarray(face.vertices, dtype=np.float64)
+        self.muscle_names = [m.name for m in self.rig.muscles]
+        self.sides = {m.name: m.side for m in self.rig.muscles}
+        self._index = {name: i for i, name in enumerate(self.muscle_names)}
+        self._setup_jaw()
+        if combine in ("sum", "average"):
+            self._setup_basis()
+
+    # ------------------------------------------------------------------ precomputation
+    def unit_displacements(self):
+        """Per muscle: (touched vertex indices, their displacement (k, 3) at activation 1) from rest."""
+        out = []
+        for m in self.rig.muscles:
+            d = muscle_displacement(m, self.rest, 1.0, self.variant, self.rig.unit)
+            idx = np.flatnonzero(np.any(d != 0.0, axis=1))
+            out.append((idx, d[idx]))
+        return out
+
+    def _setup_basis(self):
+        self._fields = self.unit_displacements()
+        n, k = len(self.rest), len(self._fields)
+        rows, cols, vals = [], [], []
+        for j, (idx, d) in enumerate(self._fields):
+            r = (3 * idx[:, None] + np.arange(3)).ravel()
+            v = d.ravel()
+            keep = v != 0.0
+            rows.append(r[keep]), cols.append(np.full(keep.sum(), j)), vals.append(v[keep])
+        rows = np.concatenate(rows) if rows else np.zeros(0, int)
+        cols = np.concatenate(cols) if cols else np.zeros(0, int)
+        vals = np.concatenate(vals) if vals else np.zeros(0)
+        # Rows of the jaw vertices get their own compact matrix (the frame rotates them there);
+        # of the other rows only those some muscle touches go into the main matrix.
+        basis = sp.csr_matrix((vals, (rows, cols)), shape=(3 * n, k))
+        basis.sum_duplicates()
+        basis.eliminate_zeros()
+        # jaw rows component-major (all x, then all y, then all z): the frame rotates a (3, k) block
+        self._jaw_rows = (3 * self._jaw_index[None, :] + np.arange(3)[:, None]).ravel()
+        is_jaw = np.zeros(3 * n, dtype=bool)
+        is_jaw[self._jaw_rows] = True
+        # The main matrix keeps all 3N rows (empty ones cost nothing but an index) so the
+        # product adds straight into the output; the jaw rows are emptied there.
+        self.basis = sp.diags((~is_jaw).astype(np.float64)) @ basis
+        self.basis.eliminate_zeros()
+        self.basis = sp.csr_matrix(self.basis)
+        self._jaw_basis = sp.csr_matrix(basis[self._jaw_rows])
+        self._rest_flat = self.rest.ravel()
+        self._jaw_rest_t = np.ascontiguousarray(self.rest[self._jaw_index].T)
+        self._jaw_w = self._jaw_weight[None, :]
+
+    @property
+    def nnz(self) -> int:
+        """Non-zeros of the precomputed linear basis (`sum` mode)."""
+        return int(self.basis.nnz + self._jaw_basis.nnz)
+
+    def _setup_jaw(self):
+        j = self.rig.jaw
+        self._jaw_index = np.zeros(0, dtype=np.int64)
+        self._jaw_weight = np.zeros(0)
+        if j is None:
+            return
+        lm = self.rig.landmarks
+        corners = np.array([lm[c] for c in j.corners])
+        middle = np.mean([lm[c] for c in j.middle], axis=0) if j.middle and all(c in lm for c in j.middle) \
+            else corners.mean(axis=0)
+        if j.below != "mouth_opening":
+            corners = _level(corners, lm[j.below], j.up)
+            middle = _level(middle[None], lm[j.below], j.up)[0]
+        idx, w = jaw_math.jaw_weights(self.rest, corners, middle, j.up, j.forward, j.margin_length, j.falloff)
+        bad = [v for v, _ in j.overrides if v >= len(self.rest)]
+        if bad:
+            raise FasError(f"{self.rig.path}:{j.line}: jaw: overrides: vertex {bad[0]} out of range "
+                           f"0-{len(self.rest) - 1} for face '{self.face.name}'")
+        if j.overrides:
+            idx, w = jaw_math.apply_overrides(idx, w, j.overrides, len(self.rest))
+        self._jaw_index, self._jaw_weight = idx, w
+
+    @property
+    def jaw_weights(self) -> tuple[np.ndarray, np.ndarray]:
+        """(vertex indices, weights) of the jaw region."""
+        return self._jaw_index, self._jaw_weight
+
+    # ------------------------------------------------------------------ per frame
+    def activation_vector(self, activations: dict) -> np.ndarray:
+        """Activations dict -> vector in muscle_names order (unknown names and bad values raise FasError)."""
+        a = np.zeros(len(self.muscle_names))
+        for name, value in activations.items():
+            i = self._index.get(name)
+            if i is None:
+                raise FasError(f"unknown muscle '{name}' for rig '{self.rig.name}' "
+                               f"(known: {', '.join(self.muscle_names)})")
+            a[i] = _checked(value, MUSCLE_RANGE, f"muscle '{name}'")
+        return a
+
+    def deform(self, activations: dict, jaw: float = 0.0) -> np.ndarray:
+        """Deformed vertices (N, 3) for muscle activations (0.0-2.0) and a jaw value (0.0-4.0)."""
+        return self.deform_vector(self.activation_vector(activations), jaw)
+
+    def deform_vector(self, a, jaw: float = 0.0) -> np.ndarray:
+        """Like deform, with activations as a vector in muscle_names order."""
+        a = np.asarray(a, dtype=np.float64)
+        if a.shape != (len(self.muscle_names),):
+            raise FasError(f"activation vector has shape {a.shape}, expected ({len(self.muscle_names)},)")
+        bad = ~((a >= MUSCLE_RANGE[0]) & (a <= MUSCLE_RANGE[1]))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            _checked(a[i], MUSCLE_RANGE, f"muscle '{self.muscle_names[i]}'")
+        jaw = _checked(jaw, JAW_RANGE, "jaw")
+        if self.combine == "sum":
+            return self._sum(a, jaw)
+        out = self._average(a) if self.combine == "average" else self._sequential(a)
+        if jaw != 0.0 and self.rig.jaw is not None:
+            j = self.rig.jaw
+            jaw_math.rotate_jaw(out, self._jaw_index, self._jaw_weight, j.pivot, j.axis, jaw * j.degrees_per_unit)
+        return out
+
+    def _sum(self, a, jaw):
+        """rest + basis @ a, then the weighted jaw rotation on the jaw rows only: O(non-zeros)."""
+        out = self._rest_flat.copy()
+        active = bool(a.any())
+        if active:
+            _add_product(self.basis, a, out)
+        if self.rig.jaw is not None and (active or jaw != 0.0) and len(self._jaw_index):
+            p = self._jaw_rest_t.copy()
+            if active:
+                _add_product(self._jaw_basis, a, p.reshape(-1))
+            if jaw != 0.0:
+                j = self.rig.jaw
+                turn = jaw_math.rotation_matrix(j.axis, jaw * j.degrees_per_unit) - np.eye(3)
+                step = turn @ p
+                step -= (turn @ j.pivot)[:, None]
+                step *= self._jaw_w
+                p += step
+            out[self._jaw_rows] = p.reshape(-1)
+        return out.reshape(-1, 3)
+
+    def _sequential(self, a):
+        out = self.rest.copy()
+        for m, value in zip(self.rig.muscles, a):
+            if value != 0.0:
+                out += muscle_displacement(m, out, value, self.variant, self.rig.unit)
+        return out
+
+    def _average(self, a):
+        """Each muscle's displacement weighted by its share of the total |displacement| at the vertex."""
+        num = np.zeros_like(self.rest)
+        den = np.zeros(len(self.rest))
+        for (idx, d), value in zip(self._fields, a):
+            if value != 0.0:
+                dv = value * d
+                size = np.sqrt(np.einsum("ij,ij->i", dv, dv))
+                num[idx] += size[:, None] * dv
+                den[idx] += size
+        moved = den > 0
+        out = self.rest.copy()
+        out[moved] += num[moved] / den[moved, None]
+        return out
+
+
+def _add_product(matrix: sp.csr_matrix, x: np.ndarray, y: np.ndarray) -> None:
+    """y += matrix @ x, in place (y is a contiguous float64 vector)."""
+    if _csr_matvec is not None:
+        _csr_matvec(matrix.shape[0], matrix.shape[1], matrix.indptr, matrix.indices, matrix.data, x, y)
+    else:  # pragma: no cover
+        y += matrix @ x
+
+
+def _level(points, reference, up):
+    """Move points along `up` to the height of `reference`."""
+    up = np.asarray(up) / np.linalg.norm(up)
+    return points + ((reference - points) @ up)[:, None] * up
+
+
+def _checked(value, bounds, what) -> float:
+    """A finite float within bounds, else FasError naming `what` and the range (never clamps)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise FasError(f"{what}: value {value!r} is not a number (range {bounds[0]:.1f}-{bounds[1]:.1f})") from None
+    if not (bounds[0] <= v <= bounds[1]):
+        raise FasError(f"{what}: value {v:g} is outside the range {bounds[0]:.1f}-{bounds[1]:.1f}")
+    return v

@@ -1,0 +1,507 @@
+"""Offscreen face renderer (pyrender through EGL or OSMesa) with in-place per-frame vertex updates.
+
+Threading: a `Renderer` owns a GL context. Create it, render with it and close it on one thread;
+other threads hand vertex arrays to a `RenderThread`, which owns a Renderer on its own thread.
+"""
+from __future__ import annotations
+
+import os
+import threading
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import FasError
+from .gl import PACKAGES, choose_platform
+from .normals import VertexNormals
+from .scene import LIGHTS, build_scene
+
+SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
+
+# A lean vertex shader: pyrender's mesh.vert inverts a 4x4 matrix per vertex for the normal
+# matrix; our poses are rigid, so the model matrix itself rotates the normals.
+LEAN_MESH_VERT = """
+layout(location = 0) in vec3 position;
+#ifdef NORMAL_LOC
+layout(location = NORMAL_LOC) in vec3 normal;
+#endif
+#ifdef COLOR_0_LOC
+layout(location = COLOR_0_LOC) in vec4 color_0;
+#endif
+layout(location = INST_M_LOC) in mat4 inst_m;
+uniform mat4 M;
+uniform mat4 V;
+uniform mat4 P;
+out vec3 frag_position;
+#ifdef NORMAL_LOC
+out vec3 frag_normal;
+#endif
+#ifdef COLOR_0_LOC
+out vec4 color_multiplier;
+#endif
+
+void main()
+{
+    mat4 model = M * inst_m;
+    vec4 world = model * vec4(position, 1.0);
+    frag_position = world.xyz;
+    gl_Position = P * (V * world);
+#ifdef NORMAL_LOC
+    frag_normal = mat3(model) * normal;
+#endif
+#ifdef COLOR_0_LOC
+    color_multiplier = color_0;
+#endif
+}
+"""
+
+# A lean metallic-roughness fragment shader with pyrender's uniform names (GGX + Smith + Schlick,
+# directional lights only, loop unrolled at compile time). pyrender's mesh.frag also loops over
+# point and spot lights with dynamic indexing, which costs ~4x more per pixel on llvmpipe.
+LEAN_MESH_FRAG = """
+in vec3 frag_position;
+#ifdef NORMAL_LOC
+in vec3 frag_normal;
+#endif
+#ifdef COLOR_0_LOC
+in vec4 color_multiplier;
+#endif
+struct DirectionalLight { vec3 direction; vec3 color; float intensity; };
+struct Material {
+    vec3 emissive_factor; vec4 base_color_factor; float metallic_factor; float roughness_factor;
+};
+uniform Material material;
+uniform DirectionalLight directional_lights[MAX_DIRECTIONAL_LIGHTS];
+uniform vec3 cam_pos;
+uniform vec3 ambient_light;
+out vec4 frag_color;
+const float PI = 3.141592653589793;
+
+void main()
+{
+    vec4 base = material.base_color_factor;
+#ifdef COLOR_0_LOC
+    base *= color_multiplier;
+#endif
+    float roughness = clamp(material.roughness_factor, 0.04, 1.0);
+    float metallic = clamp(material.metallic_factor, 0.0, 1.0);
+    float a2 = roughness * roughness * roughness * roughness;
+    float k = (roughness + 1.0) * (roughness + 1.0) / 8.0;
+    vec3 c_diff = base.rgb * 0.96 * (1.0 - metallic);
+    vec3 f0 = mix(vec3(0.04), base.rgb, metallic);
+#ifdef NORMAL_LOC
+    vec3 n = normalize(frag_normal);
+#else
+    vec3 n = normalize(cross(dFdx(frag_position), dFdy(frag_position)));
+#endif
+    vec3 v = normalize(cam_pos - frag_position);
+    float nv = clamp(abs(dot(n, v)), 0.001, 1.0);
+    float g_view = nv / (nv * (1.0 - k) + k);
+    vec3 color = base.rgb * ambient_light + material.emissive_factor;
+    for (int i = 0; i < MAX_DIRECTIONAL_LIGHTS; i++) {
+        vec3 l = -directional_lights[i].direction;
+        vec3 h = normalize(l + v);
+        float nl = clamp(dot(n, l), 0.001, 1.0);
+        float nh = clamp(dot(n, h), 0.0, 1.0);
+        float vh = clamp(dot(v, h), 0.0, 1.0);
+        vec3 fresnel = f0 + (1.0 - f0) * pow(1.0 - vh, 5.0);
+        float d = nh * nh * (a2 - 1.0) + 1.0;
+        float distribution = a2 / (PI * d * d);
+        float g = g_view * nl / (nl * (1.0 - k) + k);
+        vec3 brdf = (1.0 - fresnel) * c_diff / PI + fresnel * g * distribution / (4.0 * nl * nv + 0.001);
+        color += nl * directional_lights[i].intensity * directional_lights[i].color * brdf;
+    }
+    frag_color = clamp(vec4(pow(color, vec3(1.0 / 2.2)), base.a), 0.0, 1.0);
+}
+"""
+
+
+@lru_cache(maxsize=1)
+def _gl_renderer_class():
+    """pyrender.Renderer subclass: stable program cache, optional MSAA, colour-only readback."""
+    import pyrender
+    from OpenGL import GL
+    from pyrender.shader_program import ShaderProgram, ShaderProgramCache
+
+    class LeanShaderProgram(ShaderProgram):
+        """LEAN_MESH_VERT and LEAN_MESH_FRAG in place of pyrender's mesh.vert and mesh.frag."""
+
+        sources = {"mesh.vert": LEAN_MESH_VERT, "mesh.frag": LEAN_MESH_FRAG}
+
+        def _load(self, shader_filename):
+            source = self.sources.get(os.path.basename(shader_filename))
+            if source is None:
+                return super()._load(shader_filename)
+            defines = "".join(f"#define {name} {value}\n" for name, value in self.defines.items())
+            return "#version 330 core\n" + defines + source
+
+    class StableProgramCache(ShaderProgramCache):
+        """Program cache keyed by shaders and defines only (pyrender's key embeds a context
+        object that is new on every call under OSMesa, which compiles a program per frame)."""
+
+        lean = True
+
+        def get_program(self, vertex_shader, fragment_shader, geometry_shader=None, defines=None):
+            defines = dict(defines or {})
+            files = (vertex_shader, fragment_shader, geometry_shader)
+            key = tuple(sorted([(os.path.basename(f), 1) for f in files if f] + list(defines.items())))
+            program = self._program_cache.get(key)
+            if program is None:
+                paths = [os.path.join(self.shader_dir, f) if f else None for f in files]
+                lean = (self.lean and fragment_shader == "mesh.frag" and "USE_METALLIC_MATERIAL" in defines
+                        and not any(name.startswith("HAS_") or name.endswith("_SHADOWS") for name in defines))
+                program_class = LeanShaderProgram if lean else ShaderProgram
+                program = program_class(paths[0], paths[1], geometry_shader=paths[2], defines=defines)
+                self._program_cache[key] = program
+            return program
+
+    class FaceGLRenderer(pyrender.Renderer):
+        """pyrender's renderer with the leaks and the per-frame waste taken out."""
+
+        def __init__(self, width, height, samples, lean_shader=True, max_directional_lights=4):
+            super().__init__(width, height)
+            self._program_cache = StableProgramCache()
+            self._program_cache.lean = lean_shader
+            self.samples = int(samples)
+            self._max_lights = (max_directional_lights, 1, 1) if lean_shader else None
+            self.color = np.empty((height, width, 3), dtype=np.uint8)
+
+        draw_order = None  # mesh nodes front to back (skin first), so early-z skips hidden parts
+        behind = frozenset()  # ids of primitives drawn in the back half of the depth range
+
+        def _bind_and_draw_primitive(self, primitive, pose, program, flags):
+            # Static parts (eyes, mouth bag) live in depth [0.5, 1] and the skin in [0, 0.5]:
+            # a part never covers skin, even where a deformation pulls the skin behind it;
+            # it only shows through the openings.
+            GL.glDepthRange(*((0.5, 1.0) if id(primitive) in self.behind else (0.0, 0.5)))
+            super()._bind_and_draw_primitive(primitive, pose, program, flags)
+            GL.glDepthRange(0.0, 1.0)
+
+        def _sorted_mesh_nodes(self, scene):
+            return self.draw_order if self.draw_order is not None else super()._sorted_mesh_nodes(scene)
+
+        def __del__(self):
+            pass  # pyrender's __del__ would delete GL names in whatever context is current
+
+        def _compute_max_n_lights(self, flags):
+            if self._max_lights is None:  # our flags never change; skip a glGet per draw
+                self._max_lights = tuple(super()._compute_max_n_lights(flags))
+            return list(self._max_lights)
+
+        def _configure_main_framebuffer(self):
+            if self.samples:
+                return super()._configure_main_framebuffer()
+            if self._main_fb is not None:
+                return
+            self._main_cb, self._main_db = GL.glGenRenderbuffers(2)
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, self._main_cb)
+            GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, GL.GL_RGBA8, self.viewport_width, self.viewport_height)
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, self._main_db)
+            GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, GL.GL_DEPTH_COMPONENT24,
+                                     self.viewport_width, self.viewport_height)
+            self._main_fb = GL.glGenFramebuffers(1)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+            GL.glFramebufferRenderbuffer(GL.GL_DRAW_FRAMEBUFFER, GL.GL_COLOR_ATTACHMENT0,
+                                         GL.GL_RENDERBUFFER, self._main_cb)
+            GL.glFramebufferRenderbuffer(GL.GL_DRAW_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT,
+                                         GL.GL_RENDERBUFFER, self._main_db)
+            self._main_fb_ms = self._main_fb  # draw straight into the single-sample buffer
+            self._main_fb_dims = (self.viewport_width, self.viewport_height)
+
+        def _delete_main_framebuffer(self):
+            if self.samples:
+                return super()._delete_main_framebuffer()
+            if self._main_fb is not None:
+                GL.glDeleteFramebuffers(1, [self._main_fb])
+                GL.glDeleteRenderbuffers(2, [self._main_cb, self._main_db])
+            self._main_fb = self._main_cb = self._main_db = None
+            self._main_fb_ms = self._main_cb_ms = self._main_db_ms = None
+            self._main_fb_dims = (None, None)
+
+        def _read_main_framebuffer(self, scene, flags):
+            width, height = self._main_fb_dims
+            if self._main_fb_ms != self._main_fb:
+                GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+                GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+                GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height,
+                                     GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+            GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
+            GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, self.color)
+            return self.color
+
+    return FaceGLRenderer
+
+
+@lru_cache(maxsize=1)
+def _shared_display_egl_class():
+    """pyrender's EGLPlatform minus eglTerminate: every Renderer on a device shares one display,
+    and terminating it (pyrender does, also from __del__) would kill the other contexts."""
+    from OpenGL import EGL
+    from pyrender.platforms.egl import EGLPlatform
+
+    class SharedDisplayEGLPlatform(EGLPlatform):
+        def delete_context(self):
+            if self._egl_display is not None and self._egl_context is not None:
+                EGL.eglMakeCurrent(self._egl_display, EGL.EGL_NO_SURFACE, EGL.EGL_NO_SURFACE,
+                                   EGL.EGL_NO_CONTEXT)
+                EGL.eglDestroyContext(self._egl_display, self._egl_context)
+            self._egl_context = None
+
+        def __del__(self):
+            pass  # contexts are freed by Renderer.close on their own thread, never by the GC
+
+    return SharedDisplayEGLPlatform
+
+
+def _open_context(platform: str, width: int, height: int):
+    """A current pyrender platform context (EGL or OSMesa); FasError naming the package if not."""
+    try:
+        if platform == "egl":
+            from pyrender.platforms import egl
+
+            device = egl.get_device_by_index(int(os.environ.get("EGL_DEVICE_ID", "0")))
+            context = _shared_display_egl_class()(width, height, device=device)
+        else:
+            from pyrender.platforms.osmesa import OSMesaPlatform
+
+            context = OSMesaPlatform(width, height)
+        context.init_context()
+        context.make_current()
+    except Exception as exc:  # PyOpenGL raises assorted types (AssertionError, GLError, ...)
+        raise FasError(f"offscreen OpenGL: cannot create a {platform} context ({type(exc).__name__}: "
+                       f"{exc}); install the system package {PACKAGES[platform]}") from exc
+    return context
+
+
+class Renderer:
+    """Renders a face's vertex arrays to RGB images; one thread creates, uses and closes it.
+
+    `Renderer(face, width=512, height=512, platform=None, samples=None)`; `platform` is "egl",
+    "osmesa" or None (auto, see gl.choose_platform); `samples` is the MSAA count for EGL
+    (default 0 on a software renderer, 4 on a GPU); `lean_shader=False` uses pyrender's full
+    PBR shaders (same look, slower on llvmpipe); `normals` is the VertexNormals weighting
+    ("area", the fastest, or "angle" as trimesh).
+    """
+
+    def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
+                 samples: int | None = None, lean_shader: bool = True, normals: str = "area"):
+        self.face, self.width, self.height = face, int(width), int(height)
+        self.platform = choose_platform(platform)
+        self._owner = threading.get_ident()
+        self._context = _open_context(self.platform, self.width, self.height)
+        from OpenGL import GL
+        from pyrender.constants import RenderFlags
+
+        self._GL = GL
+        self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
+        software = any(name in self.gl_renderer.lower() for name in SOFTWARE_RENDERERS)
+        self.samples = (0 if software else 4) if samples is None else int(samples)
+        self._into_osmesa_buffer = self.platform == "osmesa"
+        self._flags = RenderFlags.NONE if self._into_osmesa_buffer else RenderFlags.OFFSCREEN
+        self._gl = _gl_renderer_class()(self.width, self.height, 0 if self._into_osmesa_buffer else self.samples,
+                                        lean_shader=lean_shader, max_directional_lights=len(LIGHTS))
+        self._normals = VertexNormals(face.faces, len(face.vertices), weighting=normals)
+        self.face_scene = build_scene(face, self.width, self.height, normals=self._normals(face.vertices))
+        nodes = self.face_scene.scene.mesh_nodes
+        self._gl.draw_order = sorted(nodes, key=lambda node: node.mesh.name != "skin")
+        self._gl.behind = frozenset(id(p) for node in nodes if node.mesh.name != "skin" for p in node.mesh.primitives)
+        self._gl._update_context(self.face_scene.scene, self._flags)  # upload every buffer once
+        self._vbo = self.face_scene.skin._buffers[0]
+        self._interleaved = np.empty((len(face.vertices), 6), dtype=np.float32)
+        self.frames_rendered = 0
+        self._closed = False
+
+    def _check_thread(self):
+        if self._closed:
+            raise RuntimeError("Renderer is closed")
+        if threading.get_ident() != self._owner:
+            raise RuntimeError("Renderer used from a thread that did not create it; "
+                               "hand vertices to a RenderThread instead")
+
+    def _upload(self, vertices: np.ndarray) -> None:
+        """Overwrite the skin's interleaved position+normal VBO in place (glBufferSubData)."""
+        GL = self._GL
+        self._interleaved[:, :3] = vertices
+        self._interleaved[:, 3:] = self._normals(vertices)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, self._vbo)
+        GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, self._interleaved.nbytes, self._interleaved)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+
+    def render(self, vertices=None) -> np.ndarray:
+        """RGB image uint8 (height, width, 3) of the face with `vertices` (N, 3); None = rest pose."""
+        self._check_thread()
+        vertices = self.face.vertices if vertices is None else np.asarray(vertices, dtype=np.float64)
+        if vertices.shape != self._interleaved[:, :3].shape:
+            raise ValueError(f"vertices must have shape {self._interleaved[:, :3].shape}, not {vertices.shape}")
+        if not np.isfinite(vertices).all():
+            raise ValueError("vertices contain NaN or infinity")
+        self._context.make_current()
+        self._upload(vertices)
+        color = self._gl.render(self.face_scene.scene, self._flags)
+        if self._into_osmesa_buffer:
+            self._GL.glFinish()
+            image = np.asarray(self._context._buffer)[::-1, :, :3].copy()
+        else:
+            image = color[::-1].copy()
+        self.frames_rendered += 1
+        return image
+
+    def gl_object_counts(self, max_name: int = 512) -> dict[str, int]:
+        """Live GL programs, buffers, vertex arrays (names 1..max_name) and cached pyrender programs."""
+        self._check_thread()
+        self._context.make_current()
+        GL = self._GL
+        names = range(1, max_name + 1)
+        return {
+            "programs": sum(bool(GL.glIsProgram(n)) for n in names),
+            "buffers": sum(bool(GL.glIsBuffer(n)) for n in names),
+            "vertex_arrays": sum(bool(GL.glIsVertexArray(n)) for n in names),
+            "cached_programs": len(self._gl._program_cache._program_cache),
+        }
+
+    def close(self) -> None:
+        """Free the GL objects and the context (on the owning thread); safe to call twice."""
+        if self._closed:
+            return
+        self._check_thread()
+        self._closed = True
+        self._context.make_current()
+        self._gl.delete()
+        self._context.delete_context()
+
+    def __enter__(self) -> "Renderer":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class RenderThread:
+    """A Renderer on its own thread: `submit(vertices)` (non-blocking, latest wins), `latest()`.
+
+    `on_frame(frame_index, image)`, if given, is called on the render thread after each frame;
+    frame_index is the number of the submission that was rendered (0, 1, ...; skipped ones are
+    dropped). Errors on the render thread are raised again by submit/latest/wait/close.
+    """
+
+    def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
+                 on_frame=None, start_timeout: float = 60.0, **renderer_options):
+        self._face, self._size = face, (int(width), int(height))
+        self._platform, self._options, self._on_frame = platform, renderer_options, on_frame
+        self._condition = threading.Condition()
+        self._pending: tuple[int, np.ndarray] | None = None
+        self._latest: tuple[int, np.ndarray] | None = None
+        self._submitted = 0
+        self._error: BaseException | None = None
+        self._ready = False
+        self._stop = False
+        self.gl_renderer: str | None = None
+        self._thread = threading.Thread(target=self._run, name="fas-render", daemon=True)
+        self._thread.start()
+        with self._condition:
+            if not self._condition.wait_for(lambda: self._ready or self._error is not None, start_timeout):
+                raise FasError("render thread: the GL context did not start within "
+                               f"{start_timeout:.0f} s")
+        self._raise_error()
+
+    def _run(self) -> None:
+        try:
+            renderer = Renderer(self._face, *self._size, platform=self._platform, **self._options)
+        except BaseException as exc:
+            with self._condition:
+                self._error = exc
+                self._condition.notify_all()
+            return
+        self.gl_renderer = renderer.gl_renderer
+        with self._condition:
+            self._ready = True
+            self._condition.notify_all()
+        try:
+            while True:
+                with self._condition:
+                    self._condition.wait_for(lambda: self._pending is not None or self._stop)
+                    if self._stop:
+                        return
+                    index, vertices = self._pending
+                    self._pending = None
+                image = renderer.render(vertices)
+                with self._condition:
+                    self._latest = (index, image)
+                    self._condition.notify_all()
+                if self._on_frame is not None:
+                    self._on_frame(index, image)
+        except BaseException as exc:
+            with self._condition:
+                self._error = exc
+                self._condition.notify_all()
+        finally:
+            renderer.close()
+
+    def _raise_error(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            self._stop = True
+            raise error
+
+    def submit(self, vertices) -> int:
+        """Queue `vertices` (N, 3) for rendering, replacing any not yet started; returns its index."""
+        vertices = np.array(vertices, dtype=np.float64)  # a private copy: the caller may reuse its array
+        with self._condition:
+            self._raise_error()
+            if self._stop:
+                raise RuntimeError("RenderThread is closed")
+            index = self._submitted
+            self._submitted += 1
+            self._pending = (index, vertices)
+            self._condition.notify_all()
+        return index
+
+    def latest(self) -> tuple[int, np.ndarray] | None:
+        """(frame_index, image) of the newest finished frame, or None before the first."""
+        with self._condition:
+            self._raise_error()
+            return self._latest
+
+    def wait(self, index: int, timeout: float | None = None) -> tuple[int, np.ndarray] | None:
+        """Block until a frame with frame_index >= index is done; None on timeout."""
+        with self._condition:
+            self._condition.wait_for(
+                lambda: self._error is not None or (self._latest is not None and self._latest[0] >= index)
+                or (self._stop and self._pending is None), timeout)
+            self._raise_error()
+            return self._latest if self._latest is not None and self._latest[0] >= index else None
+
+    def close(self, timeout: float = 10.0) -> None:
+        """Stop the thread (dropping a frame not yet started) and free the GL context."""
+        with self._condition:
+            self._stop = True
+            self._condition.notify_all()
+        if self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+        with self._condition:
+            self._raise_error()
+
+    def __enter__(self) -> "RenderThread":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def save_png(image: np.ndarray, path) -> Path:
+    """Write an RGB uint8 image as PNG, creating the folder."""
+    from PIL import Image
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(np.asarray(image, dtype=np.uint8)).save(path)
+    return path
+
+
+def render_png(face, vertices, path, width: int = 512, height: int = 512, platform: str | None = None) -> Path:
+    """Render `vertices` (None = rest pose) of `face` once and save it as a PNG at `path`."""
+    with Renderer(face, width, height, platform=platform) as renderer:
+        image = renderer.render(vertices)
+    return save_png(image, path)

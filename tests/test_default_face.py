@@ -1,0 +1,284 @@
+"""The generated default face and its rig (configs/rigs/default.toml)."""
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from fas_control.errors import FasError
+from fas_control.model.faces.default import landmark_positions, make_default_face
+
+REPO = Path(__file__).resolve().parent.parent
+RIG_PATH = REPO / "configs" / "rigs" / "default.toml"
+
+
+def _required_landmarks() -> list[str]:
+    """Every landmark name docs/architecture.md requires (expanding {left,right})."""
+    text = (REPO / "docs" / "architecture.md").read_text()
+    section = text.split("## Landmarks every face provides", 1)[1].split("##", 1)[0]
+    names = []
+    for token in re.findall(r"`([a-z_{},]+)`", section):
+        match = re.fullmatch(r"([a-z_]+)\{([a-z,]+)\}", token)
+        names += [match.group(1) + s for s in match.group(2).split(",")] if match else [token]
+    return names
+
+
+@pytest.fixture(scope="module")
+def face():
+    return make_default_face()
+
+
+@pytest.fixture(scope="module")
+def faces_by_resolution():
+    return {r: make_default_face(r) for r in (1000, 5000, 30000, 200000)}
+
+
+def _boundary_loops(face) -> list[set[int]]:
+    """Vertex sets of the boundary loops (edges used by exactly one triangle)."""
+    edges = np.sort(face.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = unique[counts == 1]
+    degree = np.bincount(boundary.ravel(), minlength=len(face.vertices))
+    assert set(np.unique(degree[boundary.ravel()])) == {2}, "a boundary vertex is not on a simple loop"
+    return [set(c) for c in trimesh.graph.connected_components(boundary, min_len=3)]
+
+
+# ---------------------------------------------------------------- the mesh
+
+def test_vertex_count_tracks_the_resolution(faces_by_resolution):
+    counts = {r: len(f.vertices) for r, f in faces_by_resolution.items()}
+    for r, n in counts.items():
+        assert 0.85 * r <= n <= 1.15 * r, (r, n)
+    assert list(counts.values()) == sorted(counts.values())
+    assert 20_000 <= len(make_default_face().vertices) <= 40_000
+
+
+def test_every_required_landmark_is_present(face):
+    required = _required_landmarks()
+    assert len(required) == 28
+    missing = [n for n in required if n not in face.landmarks]
+    assert not missing
+    assert all(0 <= i < len(face.vertices) for i in face.landmarks.values())
+
+
+def test_landmarks_sit_at_the_same_analytic_positions_at_every_resolution(faces_by_resolution):
+    reference = landmark_positions()
+    for r, f in faces_by_resolution.items():
+        for name, position in reference.items():
+            np.testing.assert_allclose(f.vertices[f.landmarks[name]], position, atol=1e-9,
+                                       err_msg=f"{name} at resolution {r}")
+
+
+def test_landmarks_follow_the_frame_convention(face):
+    p = {n: face.vertices[i] for n, i in face.landmarks.items()}
+    for base in ("eye_center", "mouth_corner", "brow_outer", "cheek", "nose_ala"):
+        assert p[f"{base}_left"][0] > 0 > p[f"{base}_right"][0], base  # +x is the subject's left
+        np.testing.assert_allclose(p[f"{base}_left"] * [-1, 1, 1], p[f"{base}_right"], atol=1e-12)
+    assert p["nose_tip"][2] == max(q[2] for q in p.values())  # the face looks toward +z
+    assert p["forehead_center"][1] > p["brow_mid_left"][1] > p["eye_center_left"][1] > p["nose_tip"][1]
+    assert p["nose_tip"][1] > p["upper_lip_center"][1] > p["lower_lip_center"][1] > p["chin"][1]
+    assert p["upper_lid_left"][1] > p["lower_lid_left"][1]
+    width = np.ptp(face.vertices[:, 0])
+    height = np.ptp(face.vertices[:, 1])
+    assert 8.5 < width < 11.5 and 11.5 < height < 14.5
+    assert 8.5 < p["forehead_center"][2] + 0.5 < 10.0
+
+
+@pytest.mark.parametrize("resolution", [1000, None, 200000])
+def test_mesh_is_one_consistently_outward_surface_without_degenerate_triangles(resolution, faces_by_resolution, face):
+    f = face if resolution is None else faces_by_resolution[resolution]
+    mesh = trimesh.Trimesh(f.vertices, f.faces, process=False)
+    assert f.faces.dtype == np.int64 and f.vertices.dtype == np.float64
+    assert mesh.is_winding_consistent
+    components = trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(f.faces)))
+    assert len(components) == 1
+    areas = mesh.area_faces
+    assert areas.min() > 0.02 * np.median(areas)
+    unique_vertices = np.unique(np.round(f.vertices, 9), axis=0)
+    assert len(unique_vertices) == len(f.vertices)
+    normals = mesh.vertex_normals
+    for name in ("forehead_center", "cheek_left", "cheek_right", "chin", "nose_tip", "brow_mid_left"):
+        assert normals[f.landmarks[name]][2] > 0.5, name
+    front = mesh.triangles_center[:, 2] > 8.0
+    assert (mesh.face_normals[front, 2] > 0).mean() > 0.97
+
+
+def test_sides_of_the_head_curve_back(face):
+    mesh = trimesh.Trimesh(face.vertices, face.faces, process=False)
+    v, normals = face.vertices, mesh.vertex_normals
+    cheek = v[face.landmarks["cheek_left"]]
+    level = np.abs(v[:, 1] - cheek[1]) < 0.2
+    for sign in (1, -1):
+        widest = np.flatnonzero(level)[np.argmax(sign * v[level, 0])]
+        assert sign * normals[widest, 0] > 0.8  # the silhouette faces sideways
+        assert v[widest, 2] < cheek[2] - 1.5
+        assert v[level, 2].min() < cheek[2] - 3.0  # and the rim lies further back
+
+
+def test_eye_and_mouth_openings_are_boundary_loops(face):
+    loops = _boundary_loops(face)
+    assert len(loops) == 4  # outer rim, two eyes, mouth
+    lm = face.landmarks
+    for side in ("left", "right"):
+        names = [f"eye_center_{side}", f"upper_lid_{side}", f"lower_lid_{side}",
+                 f"eye_inner_corner_{side}", f"eye_outer_corner_{side}"]
+        loop = next(l for l in loops if lm[names[0]] in l)
+        assert all(lm[n] in loop for n in names)
+        assert len(loop) < len(face.vertices) / 20  # the eye loop, not the outer rim
+        eye = face.vertices[sorted(loop)]
+        centre = face.vertices[[lm[names[1]], lm[names[2]]]].mean(axis=0)
+        assert eye[:, 0].min() < centre[0] < eye[:, 0].max() and eye[:, 1].min() < centre[1] < eye[:, 1].max()
+    mouth = next(l for l in loops if lm["upper_lip_center"] in l)
+    assert all(lm[n] in mouth for n in ("lower_lip_center", "mouth_corner_left", "mouth_corner_right"))
+    assert lm["upper_lip_center"] != lm["lower_lip_center"]
+    assert len(mouth) < len(face.vertices) / 20
+
+
+def test_lip_edges_are_separate_vertices(face):
+    lm = face.landmarks
+    upper, lower = lm["upper_lip_center"], lm["lower_lip_center"]
+    shared = [t for t in face.faces if upper in t and lower in t]
+    assert not shared
+    gap = face.vertices[upper] - face.vertices[lower]
+    assert 0 < gap[1] < 0.2
+
+
+def test_parts_name_triangles_of_the_lips_and_lids(face):
+    for name in ("lips", "eye_left", "eye_right"):
+        part = face.parts[name]
+        assert len(part) > 50 and part.min() >= 0 and part.max() < len(face.faces)
+    lips = face.vertices[face.faces[face.parts["lips"]]].mean(axis=1)
+    assert np.all(np.abs(lips[:, 1] - face.vertices[face.landmarks["upper_lip_center"], 1]) < 0.7)
+
+
+def test_too_small_resolution_is_a_user_error():
+    with pytest.raises(FasError, match="resolution"):
+        make_default_face(10)
+
+
+# ---------------------------------------------------------------- the rig
+
+EXPECTED_MUSCLES = {
+    **{f"{n}_{s}": "linear" for n in ("zygomatic_major", "angular_depressor", "frontalis_inner", "frontalis_major",
+                                      "frontalis_outer", "labii_nasi", "inner_labii_nasi", "corrugator",
+                                      "secondary_frontalis") for s in ("left", "right")},
+    "frontalis_sheet_left": "sheet", "frontalis_sheet_right": "sheet",
+    "orbicularis_oris": "sphincter_mouth",
+    "orbicularis_oculi_left": "sphincter_eye", "orbicularis_oculi_right": "sphincter_eye",
+}
+
+
+@pytest.fixture(scope="module")
+def rig():
+    rig_module = pytest.importorskip("fas_control.model.rig")
+    return rig_module.load_rig(RIG_PATH)
+
+
+@pytest.fixture(scope="module")
+def deformer(face, rig):
+    model = pytest.importorskip("fas_control.model")
+    return model.Deformer(face, rig)
+
+
+def test_rig_loads_with_the_named_muscles_and_a_jaw(rig):
+    assert rig.scale == 1.0
+    assert {m.name: m.type for m in rig.muscles} == EXPECTED_MUSCLES
+    for m in rig.muscles:
+        expected = "centre" if m.name == "orbicularis_oris" else m.name.rsplit("_", 1)[1]
+        assert m.side == expected, m.name
+    assert rig.jaw is not None
+
+
+def test_rig_landmarks_are_the_face_landmarks(rig, face):
+    reference = landmark_positions()
+    assert set(rig.landmarks) == set(reference)
+    for name, position in rig.landmarks.items():
+        np.testing.assert_allclose(position, reference[name], atol=1e-5, err_msg=name)
+    rotation, translation, scale = rig.alignment(face)
+    np.testing.assert_allclose(rotation, np.eye(3), atol=1e-5)
+    np.testing.assert_allclose(translation, 0.0, atol=1e-4)
+    assert abs(scale - 1.0) < 1e-5
+
+
+# (muscle, landmark, expected sign of (dx, dy), 0 = not checked); dx for the subject's left side.
+DIRECTIONS = [
+    ("zygomatic_major", "mouth_corner", (+1, +1)),  # up and out
+    ("angular_depressor", "mouth_corner", (0, -1)),  # down
+    ("frontalis_inner", "brow_inner", (0, +1)),
+    ("frontalis_major", "brow_mid", (0, +1)),
+    ("frontalis_outer", "brow_outer", (0, +1)),
+    ("labii_nasi", "mouth_corner", (0, +1)),  # lifts the upper lip
+    ("inner_labii_nasi", "nose_ala", (0, +1)),  # wrinkles the nose
+    ("corrugator", "brow_inner", (-1, -1)),  # inner brows together and down
+    ("secondary_frontalis", "brow_inner", (0, +1)),
+    ("frontalis_sheet", "brow_mid", (0, +1)),
+    ("frontalis_sheet", "upper_lid", (0, +1)),
+    ("orbicularis_oculi", "upper_lid", (0, -1)),  # lids close
+    ("orbicularis_oculi", "lower_lid", (0, +1)),
+]
+
+
+@pytest.mark.parametrize("muscle, landmark, signs", DIRECTIONS)
+@pytest.mark.parametrize("side", ["left", "right"])
+def test_each_muscle_moves_its_landmark_in_the_anatomical_direction(deformer, face, muscle, landmark, signs, side):
+    mirror = 1 if side == "left" else -1
+    index = face.landmarks[f"{landmark}_{side}"]
+    moved = deformer.deform({f"{muscle}_{side}": 1.0})[index] - face.vertices[index]
+    sx, sy = signs
+    assert np.linalg.norm(moved) > 0.05
+    if sx:
+        assert np.sign(moved[0]) == sx * mirror, moved
+    if sy:
+        assert np.sign(moved[1]) == sy, moved
+    other = "right" if side == "left" else "left"
+    opposite = face.landmarks[f"{landmark}_{other}"]
+    away = deformer.deform({f"{muscle}_{other}": 1.0})[opposite] - face.vertices[opposite]
+    np.testing.assert_allclose(away * [-1, 1, 1], moved, atol=1e-9)  # the two sides mirror each other
+
+
+def test_mouth_sphincter_draws_the_corners_in(deformer, face):
+    v = deformer.deform({"orbicularis_oris": 1.0})
+    for side, sign in (("left", 1), ("right", -1)):
+        i = face.landmarks[f"mouth_corner_{side}"]
+        assert sign * (v[i, 0] - face.vertices[i, 0]) < -0.05
+
+
+def test_jaw_opens_a_gap_between_the_lips_and_keeps_the_corners(deformer, face):
+    lm = face.landmarks
+    rest_gap = face.vertices[lm["upper_lip_center"], 1] - face.vertices[lm["lower_lip_center"], 1]
+    v = deformer.deform({}, jaw=4.0)
+    gap = v[lm["upper_lip_center"], 1] - v[lm["lower_lip_center"], 1]
+    assert gap > rest_gap + 0.25
+    np.testing.assert_allclose(v[lm["upper_lip_center"]], face.vertices[lm["upper_lip_center"]], atol=1e-12)
+    for side in ("left", "right"):
+        np.testing.assert_allclose(v[lm[f"mouth_corner_{side}"]], face.vertices[lm[f"mouth_corner_{side}"]], atol=1e-9)
+    assert v[lm["chin"], 1] < face.vertices[lm["chin"], 1] - 0.25
+    np.testing.assert_array_equal(deformer.deform({}, jaw=0.0), face.vertices)
+
+
+def test_rig_serves_the_face_at_every_resolution(rig, faces_by_resolution):
+    model = pytest.importorskip("fas_control.model")
+    small = faces_by_resolution[1000]
+    v = model.Deformer(small, rig).deform({"zygomatic_major_left": 1.0})
+    i = small.landmarks["mouth_corner_left"]
+    assert v[i, 1] > small.vertices[i, 1] + 0.05
+
+
+# ---------------------------------------------------------------- the picture
+
+def test_render_at_rest(face, test_output):
+    render = pytest.importorskip("fas_control.render")
+    path = test_output / "default-face.png"
+    try:
+        render.render_png(face, face.vertices, path, width=400, height=500)
+    except FasError as exc:  # no offscreen OpenGL on this machine
+        pytest.skip(str(exc))
+    from PIL import Image
+    image = np.asarray(Image.open(path).convert("RGB")).astype(int)
+    background = image[2, 2]
+    covered = np.abs(image - background).sum(axis=2) > 30
+    assert 0.3 < covered.mean() < 0.9
+    assert covered[image.shape[0] // 2, image.shape[1] // 2]

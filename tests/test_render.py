@@ -1,0 +1,426 @@
+"""Offscreen rendering: lit pictures, in-place vertex updates, normals, leaks, threads, sheets, video."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from fas_control.errors import FasError
+from fas_control.model.face import Face
+from fas_control.render import VertexNormals, VideoWriter, contact_sheet
+from fas_control.render.scene import (BACKGROUND, PUPIL_COLOR, SCLERA_COLOR, bowl, eye_parts, eyeball,
+                                      frame_camera, layout_face, look_along, mouth_part)
+from fas_control.render.sheet import LABEL_HEIGHT, PADDING, SHEET_COLOR, cell_origin
+
+REPO = Path(__file__).resolve().parent.parent
+PYTHON = sys.executable
+SIZE = 128
+
+pytestmark = pytest.mark.render
+
+LANDMARK_TARGETS = {
+    "forehead_center": (0, 0.8, 0.45), "nose_tip": (0, 0.0, 0.75), "chin": (0, -0.9, 0.4),
+    "eye_center_left": (0.3, 0.3, 0.62), "eye_center_right": (-0.3, 0.3, 0.62),
+    "eye_inner_corner_left": (0.15, 0.3, 0.66), "eye_outer_corner_left": (0.45, 0.3, 0.55),
+    "eye_inner_corner_right": (-0.15, 0.3, 0.66), "eye_outer_corner_right": (-0.45, 0.3, 0.55),
+    "upper_lid_left": (0.3, 0.36, 0.62), "lower_lid_left": (0.3, 0.24, 0.62),
+    "upper_lid_right": (-0.3, 0.36, 0.62), "lower_lid_right": (-0.3, 0.24, 0.62),
+    "mouth_corner_left": (0.2, -0.45, 0.6), "mouth_corner_right": (-0.2, -0.45, 0.6),
+    "upper_lip_center": (0, -0.4, 0.66), "lower_lip_center": (0, -0.5, 0.66),
+}
+
+
+def synthetic_face(subdivisions: int = 3) -> Face:
+    """A head-shaped ellipsoid with the landmarks the renderer uses (nearest vertices)."""
+    sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
+    vertices = np.asarray(sphere.vertices) * [0.75, 1.0, 0.7]
+    landmarks = {name: int(np.argmin(np.linalg.norm(vertices - target, axis=1)))
+                 for name, target in LANDMARK_TARGETS.items()}
+    return Face("synthetic", vertices, np.asarray(sphere.faces), landmarks)
+
+
+@pytest.fixture(scope="module")
+def face() -> Face:
+    return synthetic_face()
+
+
+@pytest.fixture(scope="module")
+def renderer(face):
+    from fas_control.render import Renderer
+
+    with Renderer(face, SIZE, SIZE) as r:
+        yield r
+
+
+def background_mask(image: np.ndarray) -> np.ndarray:
+    """True where a pixel is not the corner (background) colour."""
+    return np.abs(image.astype(int) - image[0, 0].astype(int)).sum(axis=2) > 6
+
+
+def luminance(image: np.ndarray) -> np.ndarray:
+    return image.astype(float) @ [0.2126, 0.7152, 0.0722]
+
+
+def rss_bytes() -> int:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+
+# ---------------------------------------------------------------- rendering
+
+
+def test_render_shows_a_lit_face_on_the_background(renderer):
+    image = renderer.render()
+    assert image.shape == (SIZE, SIZE, 3) and image.dtype == np.uint8
+    expected_bg = np.round(np.asarray(BACKGROUND) * 255)
+    assert np.abs(image[0, 0].astype(int) - expected_bg).max() <= 2
+    mask = background_mask(image)
+    assert mask[SIZE // 2, SIZE // 2]
+    assert 0.2 < mask.mean() < 0.9
+    lum = luminance(image)[mask]
+    assert lum.std() > 8  # shading varies across the face
+    assert lum.max() - lum.min() > 40
+
+
+def test_camera_frames_the_whole_face(renderer):
+    mask = background_mask(renderer.render())
+    assert not mask[0].any() and not mask[-1].any() and not mask[:, 0].any() and not mask[:, -1].any()
+    rows, cols = np.nonzero(mask)
+    assert rows.max() - rows.min() > 0.6 * SIZE  # the face fills most of the height
+
+
+def test_image_axes_follow_the_frame_convention(renderer, face):
+    """+x (the subject's left) is the viewer's right; +y is up."""
+    moved_x = background_mask(renderer.render(face.vertices + [0.3, 0, 0]))
+    moved_y = background_mask(renderer.render(face.vertices + [0, 0.3, 0]))
+    assert np.nonzero(moved_x)[1].mean() > SIZE / 2 + 5
+    assert np.nonzero(moved_y)[0].mean() < SIZE / 2 - 5
+
+
+def test_vertex_updates_reach_the_gpu(renderer, face):
+    first = renderer.render(face.vertices)
+    squashed = face.vertices * [1.25, 0.7, 1.0]
+    second = renderer.render(squashed)
+    again = renderer.render(face.vertices)
+    assert np.abs(first.astype(int) - second).mean() > 1.0
+    np.testing.assert_array_equal(first, again)
+
+
+def test_render_rejects_wrong_vertices(renderer, face):
+    with pytest.raises(ValueError, match="shape"):
+        renderer.render(face.vertices[:-1])
+    bad = face.vertices.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        renderer.render(bad)
+
+
+def test_renderer_refuses_other_threads(renderer):
+    errors = []
+    worker = threading.Thread(target=lambda: errors.append(_try(renderer.render)))
+    worker.start()
+    worker.join()
+    assert isinstance(errors[0], RuntimeError) and "thread" in str(errors[0])
+
+
+def _try(fn):
+    try:
+        fn()
+    except Exception as exc:  # noqa: BLE001 - the test inspects it
+        return exc
+    return None
+
+
+def test_no_gl_objects_or_memory_leak_over_300_frames(renderer, face):
+    rng = np.random.default_rng(1)
+    renderer.render()
+    before = renderer.gl_object_counts()
+    for _ in range(20):
+        renderer.render(face.vertices + rng.normal(0, 0.002, face.vertices.shape))
+    rss_before = rss_bytes()
+    for _ in range(280):
+        renderer.render(face.vertices + rng.normal(0, 0.002, face.vertices.shape))
+    growth = rss_bytes() - rss_before
+    after = renderer.gl_object_counts()
+    assert after == before
+    assert before["cached_programs"] == before["programs"] == 2  # skin; vertex-coloured eyes + mouth
+    assert growth < 8 * 2**20, f"RSS grew by {growth / 2**20:.1f} MiB over 280 frames"
+
+
+def test_lean_shader_matches_pyrender_pbr(face):
+    from fas_control.render import Renderer
+
+    with Renderer(face, SIZE, SIZE, lean_shader=False) as full:
+        reference = full.render()
+    with Renderer(face, SIZE, SIZE, lean_shader=True) as lean:
+        image = lean.render()
+    assert np.abs(reference.astype(int) - image).mean() < 1.0
+
+
+def test_osmesa_and_egl_give_the_same_picture(tmp_path, renderer):
+    """Each platform renders in its own process (PyOpenGL fixes the platform at import)."""
+    script = (
+        "import sys, numpy as np; sys.path.insert(0, sys.argv[1]); sys.path.insert(0, sys.argv[2]);"
+        "from test_render import synthetic_face; from fas_control.render import Renderer;"
+        f"r = Renderer(synthetic_face(), {SIZE}, {SIZE}); np.save(sys.argv[3], r.render()); r.close()"
+    )
+    images = {}
+    for platform in ("egl", "osmesa"):
+        out = tmp_path / f"{platform}.npy"
+        env = dict(os.environ, FAS_CONTROL_GL=platform)
+        env.pop("PYOPENGL_PLATFORM", None)
+        done = subprocess.run([PYTHON, "-c", script, str(REPO), str(REPO / "tests"), str(out)],
+                              env=env, capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, done.stderr[-2000:]
+        images[platform] = np.load(out)
+    assert np.abs(images["egl"].astype(int) - images["osmesa"]).mean() < 1.0
+    assert np.abs(images["egl"].astype(int) - renderer.render()).mean() < 1.0
+
+
+def test_missing_backend_names_the_package_to_install():
+    script = (
+        "import ctypes, sys; sys.path.insert(0, sys.argv[1]);"
+        "real = ctypes.CDLL.__init__\n"
+        "def refuse(self, name, *a, **k):\n"
+        "    if 'EGL' in str(name) or 'OSMesa' in str(name): raise OSError('not here')\n"
+        "    real(self, name, *a, **k)\n"
+        "ctypes.CDLL.__init__ = refuse\n"
+        "from fas_control.errors import FasError\n"
+        "from fas_control.render.gl import choose_platform\n"
+        "try:\n    choose_platform(sys.argv[2])\n"
+        "except FasError as e:\n    print(e)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("PYOPENGL_PLATFORM", "FAS_CONTROL_GL")}
+    lines = {}
+    for requested in ("auto", "osmesa", "egl"):
+        done = subprocess.run([PYTHON, "-c", script, str(REPO), requested], env=env,
+                              capture_output=True, text=True, timeout=30)
+        assert done.returncode == 0, done.stderr[-2000:]
+        lines[requested] = done.stdout.strip()
+    assert "\n" not in lines["auto"] and "libosmesa6" in lines["auto"] and "libegl1" in lines["auto"]
+    assert "osmesa" in lines["osmesa"] and "libosmesa6" in lines["osmesa"]
+    assert "libegl1 libegl-mesa0" in lines["egl"]
+
+
+def test_unknown_platform_is_a_one_line_error():
+    from fas_control.render.gl import choose_platform
+
+    with pytest.raises(FasError, match="unknown platform 'glx'"):
+        choose_platform("glx")
+
+
+def test_render_png_writes_the_picture(tmp_path, face):
+    from PIL import Image
+
+    from fas_control.render import render_png
+
+    path = render_png(face, face.vertices, tmp_path / "sub" / "face.png", width=96, height=64)
+    image = np.asarray(Image.open(path))
+    assert image.shape == (64, 96, 3)
+    assert background_mask(image).mean() > 0.1
+
+
+def test_render_thread_delivers_frames_from_its_own_thread(face):
+    from fas_control.render import RenderThread
+
+    seen = []
+    with RenderThread(face, SIZE, SIZE, on_frame=lambda i, img: seen.append((i, threading.get_ident()))) as rt:
+        assert rt.latest() is None
+        rt.submit(face.vertices)
+        first = rt.wait(0, timeout=30)
+        for k in range(1, 6):
+            last_index = rt.submit(face.vertices * (1 + 0.05 * k))
+        last = rt.wait(last_index, timeout=30)
+    assert first is not None and first[0] == 0 and background_mask(first[1]).any()
+    assert last is not None and last[0] == last_index == 5
+    assert not np.array_equal(first[1], last[1])
+    assert seen and all(ident != threading.get_ident() for _, ident in seen)
+    assert [i for i, _ in seen] == sorted(i for i, _ in seen)
+
+
+def test_render_thread_reports_errors(face):
+    from fas_control.render import RenderThread
+
+    rt = RenderThread(face, 32, 32)
+    rt.submit(face.vertices[:5])
+    with pytest.raises(ValueError, match="shape"):
+        rt.wait(0, timeout=30)
+    rt.close()
+
+
+# ---------------------------------------------------------------- normals
+
+
+def test_normals_match_trimesh_vertex_normals():
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    rng = np.random.default_rng(0)
+    vertices = np.asarray(mesh.vertices) * [1.0, 0.6, 1.4] + rng.normal(0, 0.03, mesh.vertices.shape)
+    reference = trimesh.Trimesh(vertices, mesh.faces, process=False).vertex_normals
+    normals = VertexNormals(mesh.faces, len(vertices))(vertices)
+    np.testing.assert_allclose(normals, reference, atol=1e-9)
+
+
+def test_area_weighted_normals_sum_cross_products():
+    mesh = trimesh.creation.box()
+    vertices = np.asarray(mesh.vertices) * [2.0, 1.0, 0.5]
+    tri = vertices[mesh.faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    expected = np.zeros_like(vertices)
+    np.add.at(expected, mesh.faces.ravel(), np.repeat(cross, 3, axis=0))
+    expected /= np.linalg.norm(expected, axis=1, keepdims=True)
+    np.testing.assert_allclose(VertexNormals(mesh.faces, len(vertices), "area")(vertices), expected, atol=1e-12)
+
+
+def test_unused_vertex_gets_zero_normal():
+    faces = np.array([[0, 1, 2]])
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]], dtype=float)
+    normals = VertexNormals(faces, 4)(vertices)
+    np.testing.assert_allclose(normals[:3], [[0, 0, 1]] * 3)
+    np.testing.assert_array_equal(normals[3], 0)
+
+
+# ---------------------------------------------------------------- scene layout (no GL)
+
+
+def test_frame_camera_sees_every_vertex(face):
+    pose, z_near, z_far = frame_camera(face.vertices, aspect=1.5)
+    camera_space = (face.vertices - pose[:3, 3]) @ pose[:3, :3]
+    depth = -camera_space[:, 2]
+    assert (depth > z_near).all() and (depth < z_far).all()
+    tan_half = np.tan(np.radians(24.0) / 2)
+    assert (np.abs(camera_space[:, 1]) / depth < tan_half).all()
+    assert (np.abs(camera_space[:, 0]) / depth < tan_half * 1.5).all()
+    assert (np.abs(camera_space[:, 1]) / depth).max() > 0.7 * tan_half  # framed tightly, not tiny
+
+
+def test_look_along_points_minus_z_along_direction():
+    pose = look_along((1.0, -1.0, -2.0), (3, 4, 5))
+    direction = np.array([1.0, -1.0, -2.0]) / np.sqrt(6)
+    np.testing.assert_allclose(-pose[:3, 2], direction)
+    np.testing.assert_allclose(pose[:3, :3].T @ pose[:3, :3], np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(pose[:3, 3], [3, 4, 5])
+
+
+def test_eyeball_looks_forward_with_dark_pupil():
+    vertices, faces, colors = eyeball(np.array([1.0, 2.0, 3.0]), 0.5)
+    front = np.argmax(vertices[:, 2])
+    back = np.argmin(vertices[:, 2])
+    np.testing.assert_allclose(colors[front], PUPIL_COLOR)
+    np.testing.assert_allclose(colors[back], SCLERA_COLOR)
+    np.testing.assert_allclose(np.linalg.norm(vertices - [1, 2, 3], axis=1), 0.5)
+
+
+def test_bowl_opens_toward_the_viewer_and_faces_inward():
+    vertices, faces = bowl(np.zeros(3), (2.0, 1.0, 0.5))
+    assert vertices[:, 2].max() <= 1e-9 and vertices[:, 2].min() == pytest.approx(-0.5)
+    normals = VertexNormals(faces, len(vertices))(vertices)
+    deepest = np.argmin(vertices[:, 2])
+    assert normals[deepest, 2] > 0.9  # the inside faces +z, toward the camera
+
+
+def test_eyes_and_mouth_sit_behind_their_openings(face):
+    for side in ("left", "right"):
+        eye = eye_parts(face, side)[0]
+        lids = face.vertices[[face.landmarks[f"upper_lid_{side}"], face.landmarks[f"lower_lid_{side}"]]]
+        assert eye.vertices[:, 2].max() < lids[:, 2].max()
+        center = eye.vertices.mean(axis=0)
+        expected_x = face.vertices[face.landmarks[f"eye_center_{side}"]][0]
+        assert abs(center[0] - expected_x) < 0.05
+    bag = mouth_part(face)[0]
+    lips = face.vertices[[face.landmarks["upper_lip_center"], face.landmarks["lower_lip_center"]]]
+    assert bag.vertices[:, 2].max() < lips[:, 2].min()
+    assert bag.vertices[:, 1].min() < lips[:, 1].min()  # deep enough below for an open jaw
+
+
+def test_face_without_landmarks_has_no_static_parts():
+    mesh = trimesh.creation.icosphere(subdivisions=1)
+    layout = layout_face(Face("bare", mesh.vertices, mesh.faces, {}), 64, 64)
+    assert layout.parts == [] and len(layout.light_poses) == 3
+
+
+# ---------------------------------------------------------------- contact sheet
+
+
+def test_contact_sheet_layout_and_labels():
+    images = [np.full((20, 30, 3), 40 * (k + 1), dtype=np.uint8) for k in range(5)]
+    labels = ["AU1", "AU2", "", "AU12", "AU26"]
+    sheet = contact_sheet(images, labels, columns=2)
+    rows, columns = 3, 2
+    assert sheet.shape == (PADDING + rows * (20 + LABEL_HEIGHT + PADDING), PADDING + columns * (30 + PADDING), 3)
+    for number, image in enumerate(images):
+        x, y = cell_origin(number, columns, (20, 30))
+        np.testing.assert_array_equal(sheet[y:y + 20, x:x + 30], image)
+        strip = sheet[y + 20:y + 20 + LABEL_HEIGHT, x:x + 30].astype(int)
+        has_text = (np.abs(strip - SHEET_COLOR).sum(axis=2) > 100).any()
+        assert has_text == bool(labels[number])
+    empty_cell = cell_origin(5, columns, (20, 30))
+    np.testing.assert_array_equal(sheet[empty_cell[1]:empty_cell[1] + 20, empty_cell[0]:empty_cell[0] + 30],
+                                  np.broadcast_to(SHEET_COLOR, (20, 30, 3)))
+
+
+def test_contact_sheet_default_columns_and_errors():
+    images = [np.zeros((8, 8, 3), np.uint8)] * 7
+    sheet = contact_sheet(images, [str(k) for k in range(7)])
+    assert sheet.shape[1] == PADDING + 3 * (8 + PADDING)
+    with pytest.raises(ValueError, match="labels"):
+        contact_sheet(images, ["a"])
+
+
+# ---------------------------------------------------------------- video
+
+
+def read_video(path):
+    """(frames (T, H, W, 3), metadata) read back through imageio's ffmpeg reader."""
+    import imageio.v2 as imageio
+
+    reader = imageio.get_reader(path)
+    try:
+        return np.stack(list(reader.iter_data())), reader.get_meta_data()
+    finally:
+        reader.close()
+
+
+def test_video_writer_writes_a_readable_mp4(tmp_path):
+    path = tmp_path / "take.mp4"
+    frames = [np.full((48, 64, 3), 20 * k, dtype=np.uint8) for k in range(10)]
+    with VideoWriter(path, fps=25) as video:
+        for frame in frames:
+            video.append(frame)
+    back, meta = read_video(path)
+    assert back.shape == (10, 48, 64, 3)
+    assert meta["fps"] == pytest.approx(25)
+    assert np.abs(back.astype(int).mean(axis=(1, 2, 3)) - [f.mean() for f in frames]).max() < 6
+
+
+def test_video_writer_pads_odd_sizes(tmp_path):
+    path = tmp_path / "odd.mp4"
+    with VideoWriter(path, fps=10) as video:
+        for _ in range(3):
+            video.append(np.zeros((33, 47, 3), np.uint8))
+    assert read_video(path)[0].shape == (3, 34, 48, 3)
+
+
+def test_video_writer_png_folder(tmp_path):
+    from PIL import Image
+
+    folder = tmp_path / "frames"
+    with VideoWriter(folder, fps=30) as video:
+        for k in range(3):
+            video.append(np.full((10, 12, 3), k * 50, np.uint8))
+        with pytest.raises(ValueError, match="earlier frames"):
+            video.append(np.zeros((11, 12, 3), np.uint8))
+    names = sorted(p.name for p in folder.iterdir())
+    assert names == ["frame_00000.png", "frame_00001.png", "frame_00002.png"]
+    assert np.asarray(Image.open(folder / "frame_00002.png"))[0, 0, 0] == 100
+
+
+def test_video_writer_rejects_unknown_suffix(tmp_path):
+    with pytest.raises(FasError, match="unknown video type"):
+        VideoWriter(tmp_path / "take.xyz")
