@@ -108,11 +108,32 @@ class HidReader(ReaderSupport, DeviceReader):
     def _where(self) -> str:
         return f"{self.vid:04x}:{self.pid:04x}" + (f":{self.serial_number}" if self.serial_number else "")
 
-    def _find(self, module):
-        for info in module.enumerate(self.vid, self.pid):
-            if self.serial_number is None or _text(info.get("serial_number")) == self.serial_number:
-                return info
-        return None
+    def _candidates(self, module) -> list:
+        """Enumerated interfaces with our VID:PID (and serial number, when given)."""
+        try:
+            found = module.enumerate(self.vid, self.pid)
+        except OSError:
+            return []
+        return [info for info in found
+                if self.serial_number is None or _text(info.get("serial_number")) == self.serial_number]
+
+    def _open(self, module):
+        """(device, info, layout) of the first interface whose descriptor has axes or buttons."""
+        problems = []
+        for info in self._candidates(module):
+            dev = module.device()
+            try:
+                dev.open_path(info["path"])
+                layout = parse_descriptor(bytes(dev.get_report_descriptor()))
+            except (OSError, ValueError) as exc:  # DescriptorError is a ValueError
+                _close(dev)
+                problems.append(str(exc))
+                continue
+            if layout.controls():
+                return dev, info, layout
+            _close(dev)
+            problems.append("no axes or buttons in its descriptor")
+        raise LookupError("; ".join(problems) or "not present")
 
     def _lost(self, detail: str) -> None:
         self._set_state("lost" if self.connects else "retrying", f"{self._where()}: {detail}")
@@ -125,18 +146,10 @@ class HidReader(ReaderSupport, DeviceReader):
             return
         backoff = Backoff()
         while not stop.is_set():
-            info = self._find(module)
-            if info is None:
-                self._lost("not present")
-                stop.wait(backoff.next())
-                continue
-            dev = module.device()
             try:
-                dev.open_path(info["path"])
-                self.layout = parse_descriptor(bytes(dev.get_report_descriptor()))
-            except (OSError, ValueError) as exc:  # DescriptorError is a ValueError
-                _close(dev)
-                self._lost(str(exc))
+                dev, info, self.layout = self._open(module)
+            except LookupError as exc:
+                self._lost(str(exc.args[0]))
                 stop.wait(backoff.next())
                 continue
             decoder = HidReportDecoder(self.alias, self.layout, self._bipolar, self._unipolar, on_bad=self._on_bad)

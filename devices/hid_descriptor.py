@@ -1,11 +1,12 @@
-"""HID report descriptors -> report layouts (parsed by hid-tools), and input reports -> ControlEvents.
+"""HID report descriptors -> report layouts, and input reports -> ControlEvents (both pure).
 
-The layout keeps only what we read: variable (non-array) input fields of the Generic Desktop axes
-(X Y Z Rx Ry Rz Slider Dial Wheel), Simulation throttle/rudder, and the Button page.
+The parser follows the HID 1.11 spec (section 6.2.2: short and long items, global state with
+Push/Pop, local usages and usage ranges, extended 32-bit usages). The layout keeps only what we
+read: variable (non-array) input fields of the Generic Desktop axes (X Y Z Rx Ry Rz Slider Dial
+Wheel), Simulation rudder/throttle, and the Button page.
 """
 from __future__ import annotations
 
-import logging
 from collections import Counter
 from dataclasses import dataclass
 
@@ -71,52 +72,159 @@ class HidLayout:
         return ", ".join(parts) or "no axes or buttons"
 
 
+MAX_REPORT_BITS = 8 * 4096  # hidraw's own limit on a report is 4 KiB
+MAX_USAGE_RANGE = 0x10000
+
+
+class _Globals:
+    """The global item state (copied by Push, restored by Pop)."""
+
+    __slots__ = ("usage_page", "logical_min", "logical_max", "logical_max_unsigned", "report_size",
+                 "report_count", "report_id")
+
+    def __init__(self):
+        self.usage_page, self.logical_min, self.logical_max, self.logical_max_unsigned = 0, 0, 0, 0
+        self.report_size, self.report_count, self.report_id = 0, 0, None
+
+    def copy(self) -> "_Globals":
+        other = _Globals()
+        for name in self.__slots__:
+            setattr(other, name, getattr(self, name))
+        return other
+
+
+def _items(data: bytes):
+    """Yield (byte offset, type, tag, size, unsigned value, signed value) for every short item."""
+    i, n = 0, len(data)
+    while i < n:
+        prefix = data[i]
+        if prefix == 0xFE:  # long item: [0xFE][data size][long tag][data]; none are defined, skip it
+            if i + 2 >= n or i + 3 + data[i + 1] > n:
+                raise DescriptorError(f"long item at byte {i} runs past the end")
+            i += 3 + data[i + 1]
+            continue
+        size = (0, 1, 2, 4)[prefix & 3]
+        if i + 1 + size > n:
+            raise DescriptorError(f"item 0x{prefix:02x} at byte {i} runs past the end ({n} bytes)")
+        raw = data[i + 1:i + 1 + size]
+        yield i, (prefix >> 2) & 3, prefix >> 4, size, int.from_bytes(raw, "little"), \
+            int.from_bytes(raw, "little", signed=True)
+        i += 1 + size
+
+
 def parse_descriptor(data: bytes) -> HidLayout:
     """Report descriptor bytes -> the layout of every input report; DescriptorError if malformed."""
-    import hidtools.hid
+    data = bytes(data)
+    g, stack = _Globals(), []
+    usages: list[int] = []
+    usage_min: int | None = None
+    depth = 0
+    bits: dict = {}  # report id -> bits so far (the id byte included)
+    fields: dict = {}
+    seen: Counter = Counter()
 
-    logging.getLogger("hidtools").setLevel(logging.ERROR)
-    try:
-        rdesc = hidtools.hid.ReportDescriptor.from_bytes(bytes(data))
-        hid_reports = list(rdesc.input_reports.values())
-        seen: Counter = Counter()
-        reports = {}
-        for rep in hid_reports:
-            fields = []
-            for f in rep.fields:
-                field = _field(f, seen)
-                if field is not None:
-                    fields.append(field)
-            rid = rep.report_ID if rep.report_ID >= 0 else None
-            reports[rid] = HidReport(rid, int(rep.size), tuple(fields))
-    except DescriptorError:
-        raise
-    except Exception as exc:  # hid-tools raises many kinds on malformed input
-        raise DescriptorError(f"bad HID report descriptor ({type(exc).__name__}: {exc})") from None
+    def full_usage(size: int, value: int) -> int:
+        return value if size == 4 else (g.usage_page << 16) | value
+
+    for at, typ, tag, size, u, s in _items(data):
+        if typ == 0:  # main
+            if tag == 0x8:  # Input
+                _add_input(g, u, usages, bits, fields, seen, at)
+            elif tag == 0xA:  # Collection
+                depth += 1
+            elif tag == 0xC:  # End Collection
+                depth -= 1
+                if depth < 0:
+                    raise DescriptorError(f"End Collection at byte {at} without a Collection")
+            elif tag not in (0x9, 0xB):  # Output, Feature: not read
+                raise DescriptorError(f"unknown main item tag 0x{tag:x} at byte {at}")
+            usages, usage_min = [], None
+        elif typ == 1:  # global
+            if tag == 0x0:
+                g.usage_page = u
+            elif tag == 0x1:
+                g.logical_min = s
+            elif tag == 0x2:
+                g.logical_max, g.logical_max_unsigned = s, u
+            elif tag == 0x7:
+                g.report_size = u
+            elif tag == 0x8:
+                if not 0 < u < 256:
+                    raise DescriptorError(f"report id {u} at byte {at}: must be 1..255")
+                g.report_id = u
+            elif tag == 0x9:
+                g.report_count = u
+            elif tag == 0xA:  # Push
+                stack.append(g.copy())
+            elif tag == 0xB:  # Pop
+                if not stack:
+                    raise DescriptorError(f"Pop at byte {at} without a Push")
+                g = stack.pop()
+            elif tag > 0xB:
+                raise DescriptorError(f"reserved global item tag 0x{tag:x} at byte {at}")
+            # 0x3-0x6: physical range, unit exponent, unit: not needed to read values
+        elif typ == 2:  # local
+            if tag == 0x0:
+                usages.append(full_usage(size, u))
+            elif tag == 0x1:
+                usage_min = full_usage(size, u)
+            elif tag == 0x2:
+                if usage_min is None:
+                    raise DescriptorError(f"Usage Maximum at byte {at} without a Usage Minimum")
+                usage_max = full_usage(size, u)
+                if not 0 <= usage_max - usage_min < MAX_USAGE_RANGE:
+                    raise DescriptorError(f"usage range at byte {at}: 0x{usage_min:x}..0x{usage_max:x}")
+                usages.extend(range(usage_min, usage_max + 1))
+                usage_min = None
+            # designators, strings, delimiters: not needed
+        else:
+            raise DescriptorError(f"reserved item type at byte {at}")
+    reports = {rid: HidReport(rid, (n + 7) // 8, tuple(fields[rid])) for rid, n in bits.items() if n > (8 if rid else 0)}
     if not reports:
         raise DescriptorError("HID report descriptor has no input reports")
+    if None in reports and len(reports) > 1:
+        raise DescriptorError("input items both with and without a report id")
     return HidLayout(reports)
 
 
-def _field(f, seen: Counter) -> HidField | None:
-    """A hid-tools field -> our HidField, or None for constants, arrays and usages we do not read."""
-    if f.is_const or f.is_array or f.count != 1 or not 0 < f.size <= 32:
-        return None
-    page, usage = f.usage >> 16, f.usage & 0xFFFF
-    flags = int(f.type)
-    if page == BUTTON_PAGE and usage > 0:
-        name, kind = f"button{usage}", BUTTON
-    elif (page, usage) in AXIS_NAMES:
-        base = AXIS_NAMES[(page, usage)]
+def _add_input(g: _Globals, flags: int, usages: list[int], bits: dict, fields: dict, seen: Counter, at: int):
+    """One Input main item: advance its report's bit count and record the fields we read."""
+    rid = g.report_id
+    start = bits.setdefault(rid, 8 if rid is not None else 0)
+    fields.setdefault(rid, [])
+    total = g.report_size * g.report_count
+    if start + total > MAX_REPORT_BITS:
+        raise DescriptorError(f"input report {rid} longer than {MAX_REPORT_BITS // 8} bytes (item at byte {at})")
+    bits[rid] = start + total
+    if flags & 0x01 or not flags & 0x02 or not usages or not 0 < g.report_size <= 32:
+        return  # constant (padding), array, no usage, or wider than we read
+    lo = g.logical_min
+    hi = g.logical_max if lo < 0 or g.logical_max >= 0 else g.logical_max_unsigned  # Linux reads it so too
+    for k in range(g.report_count):
+        usage = usages[min(k, len(usages) - 1)]  # the last usage repeats for the remaining fields
+        field = _field(usage, flags, start + k * g.report_size, g.report_size, lo, hi, seen)
+        if field is not None:
+            fields[rid].append(field)
+
+
+def _field(usage: int, flags: int, offset: int, size: int, lo: int, hi: int, seen: Counter) -> HidField | None:
+    """One variable input field -> HidField, or None for usages we do not read."""
+    page, number = usage >> 16, usage & 0xFFFF
+    if page == BUTTON_PAGE and number > 0:
+        name, kind = f"button{number}", BUTTON
+        if seen[name]:
+            return None  # a repeated last usage (fewer usages than fields): one button, once
+        seen[name] += 1
+    elif (page, number) in AXIS_NAMES:
+        base = AXIS_NAMES[(page, number)]
         seen[base] += 1
         name = base if seen[base] == 1 else f"{base}{seen[base]}"
         kind = REL if flags & _RELATIVE else ABS
     else:
         return None
-    lo, hi = int(f.logical_min), int(f.logical_max)
     if hi <= lo:
         return None
-    return HidField(name, kind, int(f.start), int(f.size), lo, hi, bool(flags & _NULL_STATE))
+    return HidField(name, kind, offset, size, lo, hi, bool(flags & _NULL_STATE))
 
 
 def build_report(report: HidReport, values: dict[str, int]) -> bytes:

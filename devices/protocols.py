@@ -22,7 +22,7 @@ MAX_LINE = 256  # bytes; a longer text line is "overlong" and skipped up to its 
 COBS_VERSION = 1
 MAX_CHANNELS = 255
 MAX_FRAME = 3 + 3 * MAX_CHANNELS + 2  # decoded bytes of the largest valid frame
-MAX_ENCODED_FRAME = MAX_FRAME + MAX_FRAME // 254 + 2
+MAX_ENCODED_FRAME = MAX_FRAME + MAX_FRAME // 254 + 1  # COBS adds one byte per 254, at least one
 
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_.\-]*\Z")
 _SEPARATORS = re.compile(r"[\s,;]+")

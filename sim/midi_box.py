@@ -396,6 +396,10 @@ class JackServer:
                 time.sleep(0.05)
         raise FasError(f"jackd server {self.name!r} not ready after {self.timeout:.0f} s: {self.log_text()[-500:]}")
 
+    def xruns(self) -> int:
+        """How many xruns the server has logged so far (a loaded machine makes JACK drop MIDI events)."""
+        return self.log_text().count("XRun")
+
     def log_text(self) -> str:
         try:
             with open(self._log.name, encoding="utf-8", errors="replace") as f:

@@ -147,6 +147,9 @@ def test_expression_forms_give_the_same_face(tmp_path):
         arrays.append(np.load(out)["deformed"])
     for other in arrays[1:]:
         assert np.allclose(other, arrays[0])
+    out = tmp_path / "openface.npz"
+    assert main(["expression", "{12: 5}", "--scale", "openface", "--out", str(out)]) == 0
+    assert np.allclose(np.load(out)["deformed"], arrays[0])
     out = tmp_path / "weak.npz"
     assert main(["expression", "12A", "--out", str(out)]) == 0
     assert not np.allclose(np.load(out)["deformed"], arrays[0])
@@ -174,16 +177,18 @@ def test_expression_render_png(tmp_path):
     assert image.size == (96, 80)
 
 
-def test_au_sheet_has_a_cell_per_au(tmp_path, waters_dir):
+@pytest.mark.parametrize("face", ["default", "waters"])
+def test_au_sheet_has_a_cell_per_au(tmp_path, request, face):
     from PIL import Image
 
     from fas_control.render.sheet import grid_shape
 
-    for face in ["default", f"waters:{waters_dir}"]:
-        out = tmp_path / f"{face[:6]}.png"
-        assert main(["au", "sheet", "--face", face, "--out", str(out), "--size", "48"]) == 0
-        library = load_library(REPO / "configs" / "au" / f"{face.split(':')[0]}.toml")
-        rows, columns = grid_shape(len(library.aus) + 1, None)
-        width, height = Image.open(out).size
-        assert width > columns * 48 and height > rows * 48
-        assert width < (columns + 1) * 48 + 8 * columns + 64
+    if face == "waters":
+        face = f"waters:{request.getfixturevalue('waters_dir')}"
+    out = tmp_path / f"{face[:6]}.png"
+    assert main(["au", "sheet", "--face", face, "--out", str(out), "--size", "48"]) == 0
+    library = load_library(REPO / "configs" / "au" / f"{face.split(':')[0]}.toml")
+    rows, columns = grid_shape(len(library.aus) + 1, None)
+    width, height = Image.open(out).size
+    assert width > columns * 48 and height > rows * 48
+    assert width < (columns + 1) * 48 + 8 * columns + 64

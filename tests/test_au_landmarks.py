@@ -56,8 +56,8 @@ class Posed:
 
 
 @pytest.fixture(scope="module", params=["default", "waters"])
-def posed(request, waters_dir):
-    spec = "default" if request.param == "default" else f"waters:{waters_dir}"
+def posed(request):
+    spec = "default" if request.param == "default" else f"waters:{request.getfixturevalue('waters_dir')}"
     return Posed(spec, request.param)
 
 

@@ -135,3 +135,17 @@ def test_render_writes_a_png(waters_dir, tmp_path, capsys):
     assert rc == 0, err
     image = np.asarray(Image.open(png).convert("RGB"))
     assert image.shape == (512, 512, 3) and image.std() > 5
+
+
+def test_default_face_and_rig(tmp_path, capsys):
+    pytest.importorskip("fas_control.model.faces.default")
+    out = tmp_path / "d.npz"
+    rc, _, err = run_cli(["deform", "--face", "default", "--resolution", "1000", "--set", "jaw=4",
+                          "--set", "orbicularis_oris=1", "--out", str(out)], capsys)
+    assert rc == 0, err
+    data = np.load(out)
+    assert data["rest"].shape == data["deformed"].shape and len(data["rest"]) > 500
+    moved = np.linalg.norm(data["deformed"] - data["rest"], axis=1)
+    assert moved.max() > 0.05 and (moved == 0).sum() > len(moved) // 4
+    rc, _, err = run_cli(["deform", "--face", "default", "--resolution", "1000", "--out", str(out)], capsys)
+    assert rc == 0 and np.array_equal(np.load(out)["deformed"], np.load(out)["rest"])

@@ -127,6 +127,8 @@ def test_parse_expression_forms(text, expected):
 def test_parse_expression_mapping_and_openface_scale():
     assert parse_expression({12: 0.8, "R14": "A", "26": 0}) == {"12": 0.8, "R14": 0.2, "26": 0.0}
     assert parse_expression({12: 2.5, 26: 5}, scale="openface") == {"12": 0.5, "26": 1.0}
+    assert parse_expression("{12: 2.5, L6: 'B'}", scale="openface") == {"12": 0.5, "L6": 0.4}
+    assert parse_expression("6+12B", scale="openface") == {"6": 1.0, "12": 0.4}
 
 
 @pytest.mark.parametrize("bad", ["6++12", "12Z", "99", "", "+6", "6+", "0", "65", "L", "X12", "12AB", "12a",
@@ -392,3 +394,10 @@ def test_save_keeps_comments_and_untouched_aus(lib_path):
     assert "[au.1]" not in text and 'name = "Jaw Drop"\njaw = 3.0' in text
     library = load_library(lib_path, MUSCLES)
     assert library.aus[12].muscles == {"zyg_left": 0.9, "zyg_right": 1.5} and sorted(library.aus) == [12, 23, 26]
+
+
+def test_record_au_accepts_numpy_values_from_the_live_loop(lib_path):
+    entry = record_au(lib_path, 12, {"zyg_left": np.float32(0.5), "zyg_right": np.float64(0.25)}, np.float32(1.0),
+                      muscle_names=MUSCLES)
+    assert entry.muscles == {"zyg_left": 0.5, "zyg_right": 0.25} and entry.jaw == 1.0
+    assert type(load_library(lib_path).aus[12].jaw) is float

@@ -260,3 +260,64 @@ def test_sim_hid_faults_script_is_counted_and_the_reader_recovers():
     finally:
         reader.stop()
     assert counters.get("bad_report_length", 0) >= 1 and counters.get("unknown_report_id", 0) >= 1
+
+
+# The boot mouse of the HID 1.11 spec, appendix E.10: 3 buttons, 5 bits padding, relative X, Y.
+BOOT_MOUSE = bytes.fromhex("05010902a1010901a10005091901290315002501950375018102950175058101"
+                           "0501093009311581257f750895028106c0c0")
+
+
+def test_boot_mouse_from_the_hid_spec():
+    layout = parse_descriptor(BOOT_MOUSE)
+    assert [(f.control, f.kind, f.bit_offset) for f in layout.controls()] == [
+        ("button1", "button", 0), ("button2", "button", 1), ("button3", "button", 2), ("x", "rel", 8), ("y", "rel", 16)]
+    events = {e.control: (e.raw, e.value) for e in HidReportDecoder("m", layout).feed(bytes([0b101, 2, 0xFE]), 0)}
+    assert events == {"button1": (1, 1.0), "button2": (0, 0.0), "button3": (1, 1.0), "x": (2, 2.0), "y": (-2, -2.0)}
+
+
+def test_push_pop_extended_usages_long_items_and_the_unsigned_maximum_quirk():
+    desc = bytes([
+        0x05, 0x01, 0x09, 0x04, 0xA1, 0x01,
+        0xA4,                                # Push (usage page 1, nothing else set)
+        0x0B, 0x36, 0x00, 0x01, 0x00,        # Usage (Generic Desktop: Slider), 4-byte extended usage
+        0x15, 0x00, 0x25, 0xFF,              # logical 0 .. "-1": a common descriptor bug meaning 255
+        0x75, 0x08, 0x95, 0x01, 0x81, 0x02,
+        0xB4,                                # Pop: report size/count back to 0
+        0xFE, 0x02, 0x10, 0xAA, 0xBB,        # a long item, skipped
+        0x05, 0x09, 0x09, 0x02, 0x15, 0x00, 0x25, 0x01, 0x75, 0x01, 0x95, 0x04, 0x81, 0x02,  # button2, 4 fields
+        0x75, 0x04, 0x95, 0x01, 0x81, 0x01,
+        0xC0])
+    layout = parse_descriptor(desc)
+    fields = {f.control: f for f in layout.controls()}
+    assert set(fields) == {"slider", "button2"}  # the repeated last usage is read once
+    assert (fields["slider"].logical_min, fields["slider"].logical_max) == (0, 255)
+    assert fields["button2"].bit_offset == 8 and layout.reports[None].size == 2
+
+
+@pytest.mark.parametrize("data, message", [
+    (bytes([0xB4]), "Pop at byte 0 without a Push"),
+    (bytes([0x05, 0x01, 0x85, 0x00]), "report id 0"),
+    (bytes([0x05, 0x09, 0x29, 0x03]), "Usage Maximum at byte 2 without a Usage Minimum"),
+    (bytes([0x05, 0x09, 0x19, 0x05, 0x29, 0x01]), "usage range"),
+    (bytes([0x75, 0x08, 0x96, 0x00, 0x80, 0x81, 0x03]), "longer than 4096 bytes"),
+    (bytes([0x09, 0x30, 0x75, 0x08, 0x95, 0x01, 0x81, 0x02, 0x85, 0x02, 0x09, 0x31, 0x81, 0x02]),
+     "both with and without a report id"),
+    (bytes([0xFE, 0x05, 0x00]), "long item at byte 0"),
+])
+def test_descriptor_errors_say_where(data, message):
+    with pytest.raises(DescriptorError, match=message):
+        parse_descriptor(data)
+
+
+VENDOR_ONLY = bytes.fromhex("0600ff0901a1011500 26ff00 7508 9508 0901 8102 c0".replace(" ", ""))
+
+
+def test_reader_skips_an_interface_without_axes(hid_rig):
+    bus = FakeHidBus()
+    vendor = HidBox(bus, "idle", serial_number="SIM0003", descriptor=VENDOR_ONLY)  # same ids, enumerated first
+    box, reader, got = hid_rig(serial_number="SIM0003", bus=bus)
+    assert reader.layout.controls()[0].control == "x"
+    box.send_report(box.build([9] * 8, [0] * 8))
+    assert wait_until(lambda: len(got.of("x")) == 1)
+    vendor.close()
+    assert parse_descriptor(VENDOR_ONLY).controls() == []

@@ -242,3 +242,58 @@ def test_disk_errors_are_reported_at_close(tmp_path):
     w.write(ControlEvent(1, "a", "x", 1, 1.0))
     with pytest.raises(FasError, match=r"t\.jsonl: writing the take failed: .*No space left"):
         w.close()
+
+
+def test_write_take_copies_a_log_in_its_order_and_compresses(tmp_path):
+    from fas_control.logs import write_take
+
+    path = tmp_path / "t.jsonl"
+    with TakeWriter(path, make_header(start_ns=0, fps=30.0)) as w:
+        w.write_record("start", t_ns=0, fps=30.0)
+        w.write(ControlEvent(50, "a", "x", 1, 0.5))
+        w.write_record("frame", k=0, t_ns=40)  # logged after an event stamped later: order matters
+        w.write(ControlEvent(60, "a", "x", 2, 0.75))
+    take = read_take(path)
+    final = write_take(tmp_path / "copy.jsonl", take, compress=True)
+    copy = read_take(final)
+    assert final.name == "copy.jsonl.gz"
+    assert copy.stream == take.stream and copy.header["fps"] == 30.0
+    assert [type(x).__name__ for x in copy.marked_items()] == ["ControlEvent", "FrameMark", "ControlEvent"]
+
+
+def test_fsync_at_most_every_100_ms_and_every_event_synced_within_it(tmp_path, monkeypatch):
+    import fas_control.logs.writer as writer_module
+
+    syncs: list[float] = []
+    real_fsync = writer_module.os.fsync
+    monkeypatch.setattr(writer_module.os, "fsync", lambda fd: (syncs.append(time.monotonic()), real_fsync(fd)))
+    w = TakeWriter(tmp_path / "t.jsonl", make_header(start_ns=0))
+    put_times = []
+    for i in range(120):  # 0.6 s of a 200 Hz fader
+        put_times.append(time.monotonic())
+        w.write(ControlEvent(i, "a", "x", i, i / 120))
+        time.sleep(0.005)
+    time.sleep(0.25)
+    during = list(syncs)
+    w.close()
+    gaps = [b - a for a, b in zip(during, during[1:])]
+    assert len(during) >= 4 and min(gaps) >= 0.1 - 1e-3  # never more often than every 100 ms
+    # each event reached the disk at the first sync after it, no later than 100 ms (+ scheduling slack)
+    for t in put_times:
+        first_sync = min(s for s in during if s >= t)
+        assert first_sync - t <= 0.1 + 0.15
+
+
+def test_corrupt_gzip_reads_what_came_before(tmp_path):
+    events = _events(3000)
+    w = TakeWriter(tmp_path / "t.jsonl", make_header(start_ns=0), compress=True)
+    for e in events:
+        w.write(e)
+    final = w.close()
+    data = bytearray(final.read_bytes())
+    middle = len(data) // 2
+    data[middle:middle + 64] = bytes(64)  # a zeroed block, as a bad sector leaves
+    final.write_bytes(bytes(data))
+    take = read_take(final)  # deflate decodes damage into other text until its checksum fails: reported
+    assert take.events[:500] == events[:500]
+    assert any("compressed data is corrupt near byte" in p for p in take.problems)

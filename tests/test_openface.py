@@ -30,6 +30,7 @@ def test_fixture_values_and_times(fixtures_dir):
     col = {c: i for i, c in enumerate(columns)}
     assert is_au_stream(take)
     assert take.records[-1] == {"type": "end", "t_ns": 19_560_000_000}
+    assert take.header["fps"] == 25.0
     for row in (rows[0], rows[137], rows[-1]):
         t = seconds_to_ns(row[col["timestamp"]])
         aus = _state_at(take, t)

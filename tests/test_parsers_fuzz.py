@@ -126,3 +126,48 @@ def test_descriptor_parser_survives_mutated_real_descriptors(prefix, suffix):
         parse_descriptor(prefix + SLIDER_BOX_DESCRIPTOR + suffix)
     except DescriptorError:
         pass
+
+
+def _item(prefix: int, value: int) -> bytes:
+    """A short item with the fewest data bytes that hold value (signed)."""
+    for size, code in ((1, 1), (2, 2), (4, 3)):
+        if -(1 << (8 * size - 1)) <= value < (1 << (8 * size - 1)):
+            return bytes([prefix | code]) + value.to_bytes(size, "little", signed=True)
+    raise ValueError(value)
+
+
+AXIS_USAGES = [0x30, 0x31, 0x32, 0x33, 0x34, 0x35, 0x36, 0x37]
+field_specs = st.lists(st.tuples(st.sampled_from(AXIS_USAGES), st.integers(1, 16), st.booleans(),
+                                 st.integers(0, 7)),  # usage, bit size, signed, padding bits after
+                       min_size=1, max_size=8, unique_by=lambda f: f[0])
+
+
+@FUZZ
+@given(specs=field_specs, report_id=st.one_of(st.none(), st.integers(1, 255)), data=st.data())
+def test_generated_descriptors_parse_to_the_layout_they_describe(specs, report_id, data):
+    desc = bytearray([0x05, 0x01, 0x09, 0x04, 0xA1, 0x01])
+    if report_id is not None:
+        desc += _item(0x84, report_id) if report_id < 128 else bytes([0x85, report_id])
+    offset = 8 if report_id is not None else 0
+    expected = []
+    for usage, size, signed, pad in specs:
+        lo, hi = (-(1 << (size - 1)) + 1, (1 << (size - 1)) - 1) if signed and size > 1 else (0, (1 << size) - 1)
+        desc += bytes([0x09, usage]) + _item(0x14, lo) + _item(0x24, hi) + _item(0x74, size) + bytes([0x95, 1, 0x81, 0x02])
+        if hi > lo:
+            expected.append((usage, offset, size, lo, hi))
+        offset += size
+        if pad:
+            desc += _item(0x74, pad) + bytes([0x95, 1, 0x81, 0x03])
+            offset += pad
+    desc += b"\xC0"
+    names = {0x30: "x", 0x31: "y", 0x32: "z", 0x33: "rx", 0x34: "ry", 0x35: "rz", 0x36: "slider", 0x37: "dial"}
+    if not expected:
+        return
+    layout = parse_descriptor(bytes(desc))
+    report = layout.reports[report_id]
+    assert report.size == (offset + 7) // 8
+    assert [(f.control, f.bit_offset, f.bit_size, f.logical_min, f.logical_max) for f in report.fields] == \
+        [(names[u], o, s, lo, hi) for u, o, s, lo, hi in expected]
+    values = {f.control: data.draw(st.integers(f.logical_min, f.logical_max)) for f in report.fields}
+    decoded = HidReportDecoder("g", layout).feed(build_report(report, values), 0)
+    assert {e.control: e.raw for e in decoded} == values

@@ -154,6 +154,94 @@ def test_no_gl_objects_or_memory_leak_over_300_frames(renderer, face):
     assert growth < 8 * 2**20, f"RSS grew by {growth / 2**20:.1f} MiB over 280 frames"
 
 
+def test_parts_never_cover_skin_pulled_behind_them(face):
+    """Eyes and mouth bag sit in the back of the depth range: skin moved behind them still wins."""
+    from fas_control.render import Renderer
+
+    pushed_back = face.vertices - [0.0, 0.0, 0.25]
+    with Renderer(face, SIZE, SIZE, parts=True) as with_parts:
+        image = with_parts.render(pushed_back)
+    with Renderer(face, SIZE, SIZE, parts=False) as skin_only:
+        reference = skin_only.render(pushed_back)
+    eye = eye_parts(face, "left")[0]
+    assert eye.vertices[:, 2].max() > pushed_back[:, 2].max() - 0.3  # the eyeball really is in front
+    np.testing.assert_array_equal(image, reference)
+
+
+@pytest.fixture(scope="module")
+def default_face():
+    from fas_control.model.faces.default import make_default_face
+
+    return make_default_face(6000)
+
+
+def test_openings_never_show_the_background(default_face):
+    """Eye and mouth openings of the default face are filled by eyeballs and mouth bag, at rest
+    and with the mouth pulled open, and the parts stay inside the face's silhouette."""
+    from scipy.ndimage import binary_fill_holes
+
+    from fas_control.render import Renderer
+
+    size = 192
+    opened = default_face.vertices.copy()
+    lower_lip = default_face.vertices[default_face.landmarks["lower_lip_center"]]
+    below_mouth = np.exp(-np.sum((default_face.vertices[:, :2] - lower_lip[:2]) ** 2, axis=1) / 0.8)
+    opened[:, 1] -= 1.2 * below_mouth * (default_face.vertices[:, 1] <= lower_lip[1] + 1e-9)
+    with Renderer(default_face, size, size, parts=False) as skin_only, \
+            Renderer(default_face, size, size, parts=True) as full:
+        hole_counts = []
+        for vertices in (default_face.vertices, opened):
+            bare = background_mask(skin_only.render(vertices))
+            hole_counts.append((binary_fill_holes(bare) & ~bare).sum())
+            covered = background_mask(full.render(vertices))
+            assert (binary_fill_holes(bare) & ~covered).sum() <= 2
+            assert not (covered & ~binary_fill_holes(bare)).any()
+    assert hole_counts[0] > 20  # open eyes at rest
+    assert hole_counts[1] > hole_counts[0] + 20  # and an open mouth
+
+
+def test_lips_are_tinted_and_coloured_skin_updates_in_place(default_face):
+    """face.parts["lips"] tints the skin (a colour attribute in the same VBO as the positions)."""
+    from fas_control.render import Renderer
+
+    size = 192
+    moved = default_face.vertices * [1.1, 0.95, 1.0]
+    with Renderer(default_face, size, size) as renderer:
+        rest = renderer.render()
+        assert not np.array_equal(renderer.render(moved), rest)
+        np.testing.assert_array_equal(renderer.render(), rest)
+        camera = renderer.face_scene.layout.camera_pose
+    lip = default_face.vertices[default_face.landmarks["lower_lip_center"]] + [0, -0.15, 0]
+    cheek = default_face.vertices[default_face.landmarks["cheek_left"]]
+    focal = size / 2 / np.tan(np.radians(24.0) / 2)
+
+    def pixel(point):
+        rel = point - camera[:3, 3]
+        return rest[int(size / 2 - focal * rel[1] / -rel[2]), int(size / 2 + focal * rel[0] / -rel[2])].astype(int)
+
+    lip_rgb, cheek_rgb = pixel(lip), pixel(cheek)
+    assert lip_rgb[0] - lip_rgb[1] > cheek_rgb[0] - cheek_rgb[1] + 10  # redder than the cheek
+
+
+def test_skin_colors_soften_the_lip_edge():
+    from fas_control.render.scene import LIP_COLOR, SKIN_COLOR, skin_colors
+
+    xs, ys = np.meshgrid(np.linspace(-1, 1, 21), np.linspace(0, 0.4, 5))
+    vertices = np.column_stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)])
+    corner = (np.arange(4)[:, None] * 21 + np.arange(20)).ravel()
+    faces = np.vstack([np.column_stack([corner, corner + 1, corner + 22]),
+                       np.column_stack([corner, corner + 22, corner + 21])])
+    lips = np.flatnonzero(vertices[faces].mean(axis=1)[:, 0] > 0.3)
+    colors = skin_colors(Face("strip", vertices, faces, {}, parts={"lips": lips}))
+    tint = np.asarray(LIP_COLOR) / np.asarray(SKIN_COLOR)
+    x = vertices[:, 0]
+    np.testing.assert_allclose(colors[x < 0.0, :3], 1.0)
+    np.testing.assert_allclose(colors[x > 0.75, :3], np.broadcast_to(tint, colors[x > 0.75, :3].shape), atol=1e-9)
+    middle = colors[(x > 0.1) & (x < 0.6), 0]
+    assert ((middle < 0.999) & (middle > tint[0] + 1e-3)).sum() >= 3 * 5  # a soft edge, rings wide
+    assert skin_colors(Face("bare", vertices, faces, {})) is None
+
+
 def test_lean_shader_matches_pyrender_pbr(face):
     from fas_control.render import Renderer
 
@@ -424,3 +512,27 @@ def test_video_writer_png_folder(tmp_path):
 def test_video_writer_rejects_unknown_suffix(tmp_path):
     with pytest.raises(FasError, match="unknown video type"):
         VideoWriter(tmp_path / "take.xyz")
+
+
+def test_platform_fixed_by_an_early_pyopengl_import_is_reported():
+    script = ("import os, sys; sys.path.insert(0, sys.argv[1]); os.environ.pop('PYOPENGL_PLATFORM', None)\n"
+              "import OpenGL.GL\n"
+              "from fas_control.errors import FasError\n"
+              "from fas_control.render.gl import choose_platform\n"
+              "try:\n    choose_platform()\nexcept FasError as e:\n    print(e)\n")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYOPENGL_PLATFORM", "FAS_CONTROL_GL")}
+    done = subprocess.run([PYTHON, "-c", script, str(REPO)], env=env, capture_output=True, text=True, timeout=30)
+    assert "before fas_control.render.gl.choose_platform() ran" in done.stdout, done.stderr[-1000:]
+
+
+def test_msaa_smooths_edges_only(face, renderer):
+    from fas_control.render import Renderer
+
+    if renderer.platform != "egl":
+        pytest.skip("multisampling is an EGL framebuffer feature")
+    with Renderer(face, SIZE, SIZE, samples=4) as smooth:
+        image = smooth.render()
+    plain = renderer.render()
+    difference = np.abs(image.astype(int) - plain).sum(axis=2)
+    assert difference.any()
+    assert difference.mean() < 3.0

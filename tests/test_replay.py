@@ -27,6 +27,9 @@ class CountingPipeline:
         self.fed.append(event)
         return []
 
+    def tick(self, t_ns):
+        pass
+
     def vertices(self):
         return np.array([[len(self.fed), sum(e.value for e in self.fed), 0.0]])
 
@@ -196,14 +199,33 @@ def test_offline_replay_equals_what_the_live_loop_computed(tmp_path, face_spec):
     take = read_take(tmp_path / "live.jsonl")
     marks = [r for r in take.records if r["type"] == "frame"]
     assert len(marks) == len(computed) >= 20 and len(take.events) > 30
-    replay_pipeline, _ = build_pipeline(take)
-    replayed = {t: v.copy() for _, t, v in replay_frames(take, replay_pipeline, 30.0)}
-    # an event stamped just before a deadline may reach the live queue just after it: skip such frames
+    # exact (the default for a live take at its fps): every frame the live loop computed, bit for bit
+    exact_pipeline, _ = build_pipeline(take)
+    exact = {k: (t, v.copy()) for k, t, v in replay_frames(take, exact_pipeline, 30.0)}
+    assert frame_count(take, 30.0) == len(exact) == marks[-1]["k"] - marks[0]["k"] + 1
+    for mark, vertices in zip(marks, computed):
+        assert exact[mark["k"]][0] == mark["t_ns"] and np.array_equal(exact[mark["k"]][1], vertices), mark
+    # the time grid gives the same frames, except where an event stamped just before a deadline
+    # reached the live queue just after it
+    grid_pipeline, _ = build_pipeline(take)
+    replayed = {t: v.copy() for _, t, v in replay_frames(take, grid_pipeline, 30.0, exact=False)}
     raced = {m["t_ns"] for m in marks if any(0 <= m["t_ns"] - e.t_ns < 3_000_000 for e in take.events)}
     compared = [(m, v) for m, v in zip(marks, computed) if m["t_ns"] not in raced]
     assert len(compared) >= len(marks) // 2
     for mark, vertices in compared:
         assert np.array_equal(replayed[mark["t_ns"]], vertices), f"frame {mark['k']}"
+
+
+def test_frames_the_live_loop_skipped_repeat_the_frame_before():
+    events = [ControlEvent(10 + i * 10_000_000, "box", "x", i, i / 10) for i in range(10)]
+    marks = [{"type": "frame", "k": k, "t_ns": 10 + k * 10_000_000 + 5} for k in (0, 1, 2, 5, 6)]
+    stream = sorted(events + marks, key=lambda x: x.t_ns if isinstance(x, ControlEvent) else x["t_ns"])
+    take = Take(make_header(start_ns=10, fps=100.0), events, marks + [{"type": "end", "t_ns": 10 + 90_000_000}], [],
+                None, stream)
+    got = [(k, v[0, 0]) for k, _, v in replay_frames(take, CountingPipeline(), 100.0)]
+    assert got == [(0, 1), (1, 2), (2, 3), (3, 3), (4, 3), (5, 6), (6, 7)]
+    assert frame_count(take, 100.0) == 7
+    assert len(list(replay_frames(take, CountingPipeline(), 100.0, exact=False))) == 10
 
 
 @pytest.mark.render
@@ -317,3 +339,23 @@ def frames_of(events, pipeline, start_ns, end_ns):
     from fas_control.pipeline import frames
 
     return frames(events, pipeline, 30.0, start_ns, end_ns)
+
+
+def test_real_time_replay_keeps_the_takes_pace(tmp_path, face_spec, capsys):
+    import argparse
+
+    from fas_control.commands.replay import replay_realtime
+
+    path, _ = _recorded_take(tmp_path, face_spec, seconds=0.6)
+    take = read_take(path)
+    options = dict(log=str(path), window=False, preview=None, headless=True, from_s=None, to_s=None, grid=False,
+                   size=64, quiet=False)
+    walls = {}
+    for speed in (1.0, 4.0):
+        pipeline, _ = build_pipeline(take)
+        t0 = time.monotonic()
+        assert replay_realtime(take, pipeline, 20.0, argparse.Namespace(speed=speed, **options)) == 0
+        walls[speed] = time.monotonic() - t0
+    # frames wait for their wall-clock time: 0.6 s of take (frames 0..12 at 20 fps), 0.15 s at 4x
+    assert walls[1.0] >= 0.55 and walls[4.0] < walls[1.0] / 2
+    assert "13 frames shown" in capsys.readouterr().err

@@ -4,6 +4,7 @@ from __future__ import annotations
 import os
 import threading
 import time
+from pathlib import Path
 
 import pytest
 
@@ -291,3 +292,65 @@ def test_profile_range_bipolar_maps_to_minus_one_one(tmp_path):
     events = {e.control: e.value for e in parser.feed(b"pan=0 vol=0\npan=1023\n", 1)}
     assert events == {"pan": 1.0, "vol": 0.0}
     assert parser.feed(b"pan=0\n", 2)[0].value == -1.0
+
+
+def test_the_largest_cobs_frame_fits_and_one_byte_more_is_overlong():
+    from devices.protocols import MAX_ENCODED_FRAME
+
+    biggest = encode_cobs_frame(0, [(ch, 1023 - ch) for ch in range(255)])
+    assert len(biggest) - 1 == MAX_ENCODED_FRAME
+    parser = CobsFrameParser("d")
+    assert len(parser.feed(biggest, 0)) == 255 and not parser.counters
+    assert parser.feed(b"\x01" * (MAX_ENCODED_FRAME + 1) + b"\x00" + encode_cobs_frame(1, [(0, 5)]), 1)[0].raw == 5
+    assert dict(parser.counters) == {"overlong": 1}
+
+
+FIRMWARE = Path(__file__).resolve().parent.parent / "devices" / "firmware"
+
+
+def test_cobs_firmware_crc_and_framing_match_the_parser(tmp_path):
+    """Compile the sketch's crc16/cobs_encode (plain C) and check its frames against ours."""
+    import re
+    import shutil
+    import subprocess
+
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler to build the firmware functions")
+    sketch = (FIRMWARE / "cobs_pots" / "cobs_pots.ino").read_text()
+    functions = re.findall(r"^(?:uint16_t|size_t) \w+\(.*?^}", sketch, flags=re.S | re.M)
+    assert len(functions) == 2
+    harness = tmp_path / "frame.c"
+    harness.write_text("#include <stdint.h>\n#include <stdio.h>\n#include <stddef.h>\n" + "\n".join(functions) + r"""
+int main(void) {  /* stdin: a payload without CRC -> stdout: the wire bytes, as the sketch's loop() builds them */
+  uint8_t frame[800], wire[820]; size_t n = 0; int c;
+  while ((c = getchar()) != EOF) frame[n++] = (uint8_t)c;
+  uint16_t crc = crc16_ccitt_false(frame, n);
+  frame[n++] = crc & 0xFF; frame[n++] = crc >> 8;
+  size_t m = cobs_encode(frame, n, wire);
+  fwrite(wire, 1, m, stdout); putchar(0);
+  return 0;
+}
+""")
+    exe = tmp_path / "frame"
+    subprocess.run([cc, "-O1", "-o", str(exe), str(harness)], check=True, capture_output=True)
+    rng = __import__("numpy").random.default_rng(5)
+    for count in (0, 1, 6, 84, 85, 255):
+        samples = [(int(ch), int(v)) for ch, v in zip(rng.permutation(256)[:count], rng.integers(0, 1024, count))]
+        payload = bytes([1, count % 256, count]) + b"".join(bytes([ch]) + v.to_bytes(2, "little") for ch, v in samples)
+        wire = subprocess.run([str(exe)], input=payload, capture_output=True, check=True).stdout
+        assert wire == encode_cobs_frame(count % 256, samples), count
+        parser = CobsFrameParser("fw")
+        assert {e.control: e.raw for e in parser.feed(wire, 0)} == {f"ch{ch}": v for ch, v in samples}
+
+
+def test_six_pots_sketch_prints_the_text_protocol():
+    """The sketch prints `pot{i}=value` joined by spaces: rebuild its line and parse it."""
+    sketch = (FIRMWARE / "six_pots" / "six_pots.ino").read_text()
+    assert len(sketch.strip().splitlines()) <= 12  # "a ten-line sketch"
+    assert 'Serial.print(i ? " pot" : "pot")' in sketch and "Serial.print('=')" in sketch
+    assert "Serial.print('\\n')" in sketch and "Serial.begin(115200)" in sketch
+    values = [512, 1023, 0, 7, 300, 1]
+    line = "".join(("pot" if i == 0 else " pot") + f"{i}={v}" for i, v in enumerate(values)) + "\n"
+    events = TextLineParser("fw").feed(line.encode(), 0)
+    assert [(e.control, e.raw) for e in events] == [(f"pot{i}", v) for i, v in enumerate(values)]

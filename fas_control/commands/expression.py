@@ -16,6 +16,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--face", default="default", metavar="SPEC", help="face spec (default: default)")
     parser.add_argument("--library", metavar="FILE", help="AU library (default: configs/au/<face>.toml)")
     parser.add_argument("--emotions", metavar="FILE", help="emotion presets (default: configs/emotions.toml)")
+    parser.add_argument("--scale", choices=("unit", "openface"), default="unit",
+                        help="numbers in a mapping are 0..1 (unit) or OpenFace 0..5")
     parser.add_argument("--render", metavar="PNG", help="write a rendered image")
     parser.add_argument("--out", metavar="NPZ", help="write rest, deformed (float64) and faces (int) arrays")
     parser.add_argument("--width", type=int, default=512)
@@ -23,7 +25,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resolution", type=int, default=None, help="mesh resolution for generated faces")
 
 
-def expression_state(text: str, emotions_path=None):
+def expression_state(text: str, emotions_path=None, scale: str = "unit"):
     """A FaceState for an expression string, or for an emotion preset named by `text`."""
     from ..facs import parse_expression
     from ..state import FaceState
@@ -35,7 +37,7 @@ def expression_state(text: str, emotions_path=None):
 
         if name in tomllib.loads(path.read_text(encoding="utf-8")).get("emotion", {}):
             return FaceState(emotions={name: 1.0}), path
-    return FaceState(aus=parse_expression(text)), None
+    return FaceState(aus=parse_expression(text, scale=scale)), None
 
 
 def run(args) -> int:
@@ -46,7 +48,7 @@ def run(args) -> int:
 
     if not args.render and not args.out:
         raise FasError("give --render PNG and/or --out NPZ")
-    state, emotions_path = expression_state(args.expression, args.emotions)
+    state, emotions_path = expression_state(args.expression, args.emotions, args.scale)
     face, _rig, deformer = load_deformer(args.face, args.resolution)
     library = load_library(library_path_for(args.library, args.face), deformer.muscle_names)
     emotions = None

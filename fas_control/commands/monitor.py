@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import logging
+import os
 import queue
 import signal
 import sys
@@ -87,6 +88,9 @@ def run(args) -> int:
                 out.flush()
     except KeyboardInterrupt:
         pass
+    except BrokenPipeError:  # `fas-control monitor ... | head`: the reader of our output left
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
     finally:
         reader.stop()
         if previous is not None:

@@ -4,8 +4,6 @@ from __future__ import annotations
 import sys
 import time
 
-from fas_control.errors import FasError
-
 
 def add_arguments(p):
     p.add_argument("log", metavar="LOG", help="take log (.jsonl[.gz]), OpenFace CSV (.csv) or MIDI file (.mid)")
@@ -19,6 +17,8 @@ def add_arguments(p):
     p.add_argument("--speed", type=float, default=1.0, metavar="X", help="play X times faster (default 1)")
     p.add_argument("--fps", type=float, help="frame rate (default: the take's, else 30)")
     p.add_argument("--size", type=int, default=512, help="frame size in pixels (square)")
+    p.add_argument("--grid", action="store_true", help="frames on the fps time grid even for a live take "
+                   "(default there: exactly the frames the live loop computed, from its frame marks)")
     p.add_argument("--out", metavar="FILE", help="render offline, as fast as possible, to an MP4 or a PNG folder")
     p.add_argument("--device", default="midi", help="device alias for the events of a .mid file (default midi)")
     out = p.add_mutually_exclusive_group()
@@ -57,8 +57,9 @@ def render_offline(take, pipeline, fps, args) -> int:
     """Every frame, in order, as fast as the machine can, with a progress bar."""
     from fas_control.logs.replay import frame_count, render_to_video, replay_frames
 
-    total = frame_count(take, fps, args.from_s, args.to_s, args.speed)
-    frames = replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed)
+    exact = False if args.grid else None
+    total = frame_count(take, fps, args.from_s, args.to_s, args.speed, exact)
+    frames = replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed, exact)
     platform = None if getattr(args, "gl", "auto") == "auto" else args.gl
     written = render_to_video(frames, pipeline.face, args.out, fps, args.size, platform, total, not args.quiet)
     if not args.quiet:
@@ -85,7 +86,8 @@ def replay_realtime(take, pipeline, fps, args) -> int:
     wall0 = first_t = None
     shown = skipped = 0
     try:
-        for k, t_ns, vertices in replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed):
+        exact = False if args.grid else None
+        for k, t_ns, vertices in replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed, exact):
             if wall0 is None:
                 wall0, first_t = time.monotonic_ns(), t_ns
             target = wall0 + (t_ns - first_t)

@@ -73,10 +73,10 @@ def _finite(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
 
 
-def _parse_string(text: str) -> dict[str, float]:
+def _parse_string(text: str, scale: str = "unit") -> dict[str, float]:
     stripped = text.strip()
     if stripped.startswith("{"):
-        return _parse_inline_mapping(stripped)
+        return _parse_inline_mapping(stripped, scale)
     if not stripped:
         raise ExpressionError("expression is empty (write e.g. 6+12)")
     result: dict[str, float] = {}
@@ -105,12 +105,12 @@ def _parse_string(text: str) -> dict[str, float]:
     return result
 
 
-def _parse_inline_mapping(text: str) -> dict[str, float]:
+def _parse_inline_mapping(text: str, scale: str = "unit") -> dict[str, float]:
     import json
     import tomllib
 
     try:
-        return parse_expression(json.loads(text))
+        return parse_expression(json.loads(text), scale)
     except ValueError:
         pass
     try:
@@ -123,13 +123,13 @@ def _parse_inline_mapping(text: str) -> dict[str, float]:
             data = tomllib.loads(f"x = {quoted}")["x"]
         except tomllib.TOMLDecodeError:
             raise ExpressionError(f"expression {text!r}: not a mapping like {{12: 0.8, 26: 0.3}}") from None
-    return parse_expression(data)
+    return parse_expression(data, scale)
 
 
 def parse_expression(expression, scale: str = "unit") -> dict[str, float]:
     """FACS text (`1+2+5B+26`) or a mapping ({12: 0.8, "L12": "B"}) -> {"12"|"L12"|"R12": 0..1}."""
     if isinstance(expression, str):
-        return _parse_string(expression)
+        return _parse_string(expression, scale)
     if not isinstance(expression, Mapping):
         raise ExpressionError(f"expression {expression!r}: expected text like 6+12 or a mapping {{12: 0.8}}")
     result: dict[str, float] = {}

@@ -114,7 +114,8 @@ def resolve(state: FaceState, library: AULibrary, emotions: Mapping[str, Mapping
         names = set(library.muscles_used()) | set(state.muscles) | set(sides or {})
         muscle_names = sorted(names)
     if sides is None:
-        one_sided = [k for k in state.aus if k[:1] in "LR" or getattr(library.aus.get(int(k)), "unilateral", None)]
+        one_sided = [k for k in state.aus
+                     if k[:1] in "LR" or (k.isdigit() and getattr(library.aus.get(int(k)), "unilateral", None))]
         if one_sided:
             raise FasError(f"AU {', '.join(one_sided)}: one-sided AUs need the rig's muscle sides (pass sides=)")
     return Resolver(library, muscle_names, sides, emotions).resolve(state)

@@ -69,6 +69,7 @@ def read_openface(path, known_aus=None, min_confidence: float = DEFAULT_MIN_CONF
     last: dict[int, float] = {}
     held = bad_cells = 0
     t_ns = first_ns = None
+    frame_times: list[int] = []
     for line, row in enumerate(table, start=2):
         if not row or all(not c.strip() for c in row):
             continue
@@ -83,6 +84,7 @@ def read_openface(path, known_aus=None, min_confidence: float = DEFAULT_MIN_CONF
                             f"is not a number; frame skipped")
             continue
         first_ns = t_ns if first_ns is None else first_ns
+        frame_times.append(t_ns)
         if not _good(row, index, min_confidence):
             held += 1
             continue
@@ -105,11 +107,18 @@ def read_openface(path, known_aus=None, min_confidence: float = DEFAULT_MIN_CONF
     if bad_cells:
         problems.append(f"{path}: {bad_cells} AU cells were not numbers and held their last values")
     start = 0 if first_ns is None else min(0, first_ns)
-    header = make_header(devices={device: f"openface:{path.name}"}, face=None, start_ns=start,
+    extra = {"fps": video_fps(frame_times)} if len(frame_times) > 1 else {}
+    header = make_header(devices={device: f"openface:{path.name}"}, face=None, start_ns=start, **extra,
                          source={"kind": "openface", "path": str(path), "aus": sorted(used),
                                  "min_confidence": min_confidence})
     records = [{"type": END, "t_ns": t_ns}] if t_ns is not None else []
     return Take(header, events, records, problems, path)
+
+
+def video_fps(frame_times: list[int]) -> float | None:
+    """The source video's frame rate: one over the median step between frame timestamps."""
+    steps = sorted(b - a for a, b in zip(frame_times, frame_times[1:]) if b > a)
+    return round(NS_PER_S / steps[len(steps) // 2], 3) if steps else None
 
 
 def _good(row, index, min_confidence: float) -> bool:

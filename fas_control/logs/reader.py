@@ -1,7 +1,6 @@
 """read_take: a take log back as a header, the control events, the other records and any problems."""
 from __future__ import annotations
 
-import gzip
 import json
 import zlib
 from dataclasses import dataclass, field
@@ -10,19 +9,40 @@ from pathlib import Path
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
-from .format import END, EVENT, HEADER, check_header, event_from_record
+from .format import END, EVENT, FRAME, HEADER, check_header, event_from_record
 
 
 @dataclass
 class Take:
     """A recorded (or imported) take: `events` in file order, `records` the non-event records
-    (frame, action, end and unknown types, as dicts), `problems` one line each (file:line: what)."""
+    (start, frame, action, end and unknown types, as dicts), `problems` one line each
+    (file:line: what), `stream` events and records interleaved in file order (when read from a file)."""
 
     header: dict
     events: list[ControlEvent]
     records: list[dict] = field(default_factory=list)
     problems: list[str] = field(default_factory=list)
     path: Path | None = None
+    stream: list | None = None
+
+    def frame_marks(self) -> list:
+        """The live loop's frame records as fas_control.pipeline.FrameMark, in file order."""
+        from fas_control.pipeline import FrameMark
+
+        return [FrameMark(int(r["k"]), int(r["t_ns"])) for r in self.records
+                if r.get("type") == FRAME and isinstance(r.get("k"), int) and isinstance(r.get("t_ns"), int)]
+
+    def marked_items(self) -> list:
+        """Events and FrameMarks in the order the live loop logged them (for frames_from_marks)."""
+        from fas_control.pipeline import FrameMark
+
+        items = []
+        for item in self.stream if self.stream is not None else self.events:
+            if isinstance(item, ControlEvent):
+                items.append(item)
+            elif item.get("type") == FRAME and isinstance(item.get("k"), int) and isinstance(item.get("t_ns"), int):
+                items.append(FrameMark(item["k"], item["t_ns"]))
+        return items
 
     @property
     def start_ns(self) -> int:
@@ -40,19 +60,42 @@ class Take:
         return (self.end_ns - self.start_ns) / 1e9
 
 
-def read_bytes(path: Path) -> tuple[bytes, list[str]]:
-    """The file's bytes, gunzipped when it is gzip; a cut-off gzip stream gives what it holds and a problem."""
-    data = path.read_bytes()
-    if not data.startswith(b"\x1f\x8b"):
-        return data, []
-    decomp = zlib.decompressobj(wbits=31)
-    try:
-        out = decomp.decompress(data)
-    except zlib.error as exc:
-        return b"", [f"{path}: compressed data is corrupt ({exc}); nothing could be read"]
-    if not decomp.eof:
-        return out, [f"{path}: compressed file is cut off after {len(data)} bytes; read what it holds"]
-    return out, []
+CHUNK = 1 << 20  # bytes read at a time
+SLICE = 1 << 14  # compressed bytes decompressed at a time
+
+
+def iter_lines(path: Path, problems: list[str]):
+    """The file's lines (bytes, with their newline), gunzipped when it is gzip, read in chunks so a
+    long take never sits in memory whole; a cut-off gzip stream gives what it holds and a problem."""
+    with open(path, "rb") as fh:
+        if fh.read(2) != b"\x1f\x8b":
+            fh.seek(0)
+            yield from fh
+            return
+        fh.seek(0)
+        decomp = zlib.decompressobj(wbits=31)
+        rest = b""
+        size = 0
+        corrupt = False
+        while not corrupt and not decomp.eof and (chunk := fh.read(CHUNK)):
+            for at in range(0, len(chunk), SLICE):  # small slices: a damaged block loses little before it
+                try:
+                    data = rest + decomp.decompress(chunk[at:at + SLICE])
+                except zlib.error as exc:
+                    problems.append(f"{path}: compressed data is corrupt near byte {size + at} ({exc}); "
+                                    f"read what came before")
+                    corrupt, rest = True, b""
+                    break
+                *lines, rest = data.split(b"\n")
+                for line in lines:
+                    yield line + b"\n"
+                if decomp.eof:
+                    break
+            size += len(chunk)
+        if not decomp.eof and not corrupt:
+            problems.append(f"{path}: compressed file is cut off after {size} bytes; read what it holds")
+        if rest:
+            yield rest
 
 
 def read_take(path) -> Take:
@@ -60,34 +103,31 @@ def read_take(path) -> Take:
     and listed in `problems`; unknown record types and fields are kept/ignored; a newer major
     format version raises FasError."""
     path = Path(path)
+    problems: list[str] = []
     try:
-        data, problems = read_bytes(path)
+        lines = iter_lines(path, problems)
+        first = next(lines, b"")
     except FileNotFoundError:
         raise FasError(f"{path}: no such take log") from None
-    lines = data.split(b"\n")
-    complete_end = data.endswith(b"\n")
-    if complete_end:
-        lines.pop()  # the empty string after the final newline
-    if not lines or not lines[0].strip():
+    if not first.strip():
         raise FasError(f"{path}: empty file, not a take log")
     try:
-        header = json.loads(lines[0])
+        header = json.loads(first)
     except (ValueError, UnicodeDecodeError):
         raise FasError(f"{path}:1: the header line is not JSON; not a take log (or its start is damaged)") from None
     check_header(header, str(path))
     events: list[ControlEvent] = []
     records: list[dict] = []
-    last = len(lines)
-    for number, line in enumerate(lines[1:], start=2):
+    stream: list = []
+    for number, line in enumerate(lines, start=2):
         if not line.strip():
             continue
-        is_last_unterminated = number == last and not complete_end
         try:
             rec = json.loads(line)
             if not isinstance(rec, dict):
                 raise ValueError("not a JSON object")
         except (ValueError, UnicodeDecodeError) as exc:
-            if is_last_unterminated:
+            if not line.endswith(b"\n"):  # only the last line can lack its newline
                 problems.append(f"{path}:{number}: truncated last record ({len(line)} bytes, no newline) skipped; "
                                 f"the take ends at the record before it")
             else:
@@ -96,14 +136,18 @@ def read_take(path) -> Take:
         kind = rec.get("type")
         if kind == EVENT:
             try:
-                events.append(event_from_record(rec))
+                event = event_from_record(rec)
             except (KeyError, TypeError, ValueError) as exc:
                 problems.append(f"{path}:{number}: event record skipped: {_short(exc)}")
+                continue
+            events.append(event)
+            stream.append(event)
         elif kind == HEADER:
             problems.append(f"{path}:{number}: a second header record ignored")
         else:
-            records.append(rec)  # frame, action, end, or a type from a newer minor version
-    return Take(header, events, records, problems, path)
+            records.append(rec)  # start, frame, action, end, or a type from a newer minor version
+            stream.append(rec)
+    return Take(header, events, records, problems, path, stream)
 
 
 def _short(exc: BaseException) -> str:

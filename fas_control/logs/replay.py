@@ -12,10 +12,12 @@ import numpy as np
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
+from .format import FRAME
 from .reader import Take
 
 NS_PER_S = 1_000_000_000
 _AU_CONTROL = re.compile(r"([LR]?)AU(\d+)\Z")
+_TEMP_PREFIX = "take-mapping-"
 
 
 def au_mapping(take: Take, known_aus=None):
@@ -58,7 +60,7 @@ def mapping_for_take(take: Take, mapping_path=None) -> tuple[Path | None, list[s
         return path, []
     if text is None:
         raise FasError(f"{take.path}: mapping {path} no longer exists and the take holds no copy; give --mapping FILE")
-    fd, tmp = tempfile.mkstemp(prefix="take-mapping-", suffix=".toml")
+    fd, tmp = tempfile.mkstemp(prefix=_TEMP_PREFIX, suffix=".toml")
     with open(fd, "w", encoding="utf-8") as fh:
         fh.write(text)
     note = (f"mapping {path} changed since the take; replaying with the copy in the log"
@@ -72,10 +74,16 @@ def build_pipeline(take: Take, mapping_path=None, face_spec: str | None = None, 
     from fas_control.pipeline import Pipeline
 
     face_spec = face_spec or take.header.get("face") or "default"
-    options.setdefault("resolution", take.header.get("resolution"))
+    for option in ("resolution", "rig_path", "library_path"):  # as recorded, unless given
+        if options.get(option) is None and take.header.get(option) is not None:
+            options[option] = take.header[option]
     path, notes = mapping_for_take(take, mapping_path)
     if path is not None:
-        return Pipeline.build(face_spec, mapping_path=path, **options), notes
+        try:
+            return Pipeline.build(face_spec, mapping_path=path, **options), notes
+        finally:
+            if path.name.startswith(_TEMP_PREFIX) and path.parent == Path(tempfile.gettempdir()):
+                path.unlink(missing_ok=True)
     from fas_control.mapping import MappingEngine
 
     pipeline = Pipeline.build(face_spec, **options)
@@ -83,8 +91,8 @@ def build_pipeline(take: Take, mapping_path=None, face_spec: str | None = None, 
     known = set(library.aus) if library is not None else None
     if known is not None:
         controls = sorted({e.control for e in take.events if int(_AU_CONTROL.match(e.control).group(2)) not in known})
-        notes += [f"{take.path}: {c}: AU{int(c.lstrip('LRAU'))} is not in the face's AU library; ignored"
-                  for c in controls]
+        notes += [f"{take.path}: {c}: AU{int(_AU_CONTROL.match(c).group(2))} is not in the face's AU library; "
+                  f"ignored" for c in controls]
     pipeline.mapping = au_mapping(take, known)
     pipeline.engine = MappingEngine(pipeline.mapping)
     notes.append("AU controls bound straight to AUs (no mapping in the take)")
@@ -137,20 +145,49 @@ def replay_window(take: Take, fps: float, from_s=None, to_s=None, speed=1.0):
     return events, origin, first_ns, end_ns
 
 
-def replay_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed=1.0
+def uses_frame_marks(take: Take, fps: float, speed=1.0) -> bool:
+    """True when a replay can show the live loop's own frames: the take has frame marks, was
+    recorded at this fps, and plays at speed 1."""
+    return (speed_fraction(speed) == 1 and take.header.get("fps") == fps
+            and any(r.get("type") == FRAME for r in take.records))
+
+
+def replay_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed=1.0, exact: bool | None = None
                   ) -> Iterator[tuple[int, int, np.ndarray]]:
-    """(k, t_ns, vertices) for each replayed frame, via fas_control.pipeline.frames."""
+    """(k, t_ns, vertices) for each replayed frame.
+
+    exact (default: uses_frame_marks): the live loop's frames, via pipeline.frames_from_marks (events in
+    log order, a frame at each frame mark), so the face equals what the live loop computed; frames the
+    live loop skipped repeat the one before. Otherwise the fps time grid, via pipeline.frames."""
     from fas_control.pipeline import frames
 
     events, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
+    if exact if exact is not None else uses_frame_marks(take, fps, speed):
+        return _marked_frames(take, pipeline, fps, origin, first_ns, end_ns)
     return frames(events, pipeline, fps, origin, end_ns=end_ns, first_ns=first_ns)
 
 
-def frame_count(take: Take, fps: float, from_s=None, to_s=None, speed=1.0) -> int:
+def _marked_frames(take: Take, pipeline, fps: float, origin: int, first_ns, end_ns: int):
+    from fas_control.pipeline import FrameMark, frame_time, frames_from_marks
+
+    items = [it for it in take.marked_items() if not (isinstance(it, FrameMark) and it.t_ns > end_ns)]
+    previous = None
+    for k, t, vertices in frames_from_marks(items, pipeline, first_ns):
+        if previous is not None:
+            for skipped in range(previous[0] + 1, k):  # the live loop was late: its outputs kept the last frame
+                yield skipped, frame_time(origin, skipped, fps), previous[2]
+        previous = (k, t, vertices)
+        yield k, t, vertices
+
+
+def frame_count(take: Take, fps: float, from_s=None, to_s=None, speed=1.0, exact: bool | None = None) -> int:
     """How many frames replay_frames yields (for the progress bar)."""
     from fas_control.pipeline import frame_time
 
     _, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
+    if exact if exact is not None else uses_frame_marks(take, fps, speed):
+        ks = [m.k for m in take.frame_marks() if (first_ns is None or m.t_ns >= first_ns) and m.t_ns <= end_ns]
+        return ks[-1] - ks[0] + 1 if ks else 0
     k_end = _first_k_at(origin, end_ns, fps, frame_time)
     k_first = 0 if first_ns is None else _first_k_at(origin, first_ns, fps, frame_time)
     return max(0, k_end - k_first + 1)
@@ -175,6 +212,7 @@ def state_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed
         while i < len(ordered) and ordered[i].t_ns <= t:
             pipeline.feed(ordered[i])
             i += 1
+        pipeline.tick(t)
         if first_ns is None or t >= first_ns:
             yield k, t, pipeline.state.copy()
         if t >= end_ns:

@@ -200,7 +200,7 @@ class Rig:
         if rig.jaw is not None:
             jaw = replace(rig, muscles=[])._mapped(checked_point("jaw"), lambda v: rotation @ v, s, {},
                                                    aligned=True, unit=rig.scale * s).jaw
-            missing = [n for n in (*jaw.corners, *jaw.middle) if n not in face.landmarks]
+            missing = [n for n in jaw.corners if n not in face.landmarks]  # middle falls back to the corners
             if jaw.below != "mouth_opening" and jaw.below not in face.landmarks:
                 missing.append(jaw.below)
             if missing:

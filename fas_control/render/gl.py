@@ -117,9 +117,12 @@ def choose_platform(requested: str | None = None) -> str:
             raise FasError(f"offscreen OpenGL: this process already uses {_chosen}; "
                            f"cannot switch to {requested}")
         return _chosen
-    if "OpenGL" in sys.modules and os.environ.get("PYOPENGL_PLATFORM") not in (None, requested):
-        raise FasError("offscreen OpenGL: PyOpenGL was imported before the platform was chosen; "
-                       "call fas_control.render.gl.choose_platform() first")
+    if "OpenGL.platform" in sys.modules:  # PyOpenGL fixed its platform when it loaded
+        current = os.environ.get("PYOPENGL_PLATFORM")
+        if current not in PLATFORMS or requested not in (None, current):
+            raise FasError(f"offscreen OpenGL: PyOpenGL was loaded with PYOPENGL_PLATFORM={current} before "
+                           "fas_control.render.gl.choose_platform() ran; choose the platform first")
+        requested = current
     candidates = (requested,) if requested else PLATFORMS
     reasons = []
     for platform in candidates:

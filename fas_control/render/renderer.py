@@ -282,11 +282,12 @@ class Renderer:
     "osmesa" or None (auto, see gl.choose_platform); `samples` is the MSAA count for EGL
     (default 0 on a software renderer, 4 on a GPU); `lean_shader=False` uses pyrender's full
     PBR shaders (same look, slower on llvmpipe); `normals` is the VertexNormals weighting
-    ("area", the fastest, or "angle" as trimesh).
+    ("area", the fastest, or "angle" as trimesh); `parts=False` leaves out eyeballs and mouth bag.
     """
 
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
-                 samples: int | None = None, lean_shader: bool = True, normals: str = "area"):
+                 samples: int | None = None, lean_shader: bool = True, normals: str = "area",
+                 parts: bool = True):
         self.face, self.width, self.height = face, int(width), int(height)
         self.platform = choose_platform(platform)
         self._owner = threading.get_ident()
@@ -303,13 +304,18 @@ class Renderer:
         self._gl = _gl_renderer_class()(self.width, self.height, 0 if self._into_osmesa_buffer else self.samples,
                                         lean_shader=lean_shader, max_directional_lights=len(LIGHTS))
         self._normals = VertexNormals(face.faces, len(face.vertices), weighting=normals)
-        self.face_scene = build_scene(face, self.width, self.height, normals=self._normals(face.vertices))
+        self.face_scene = build_scene(face, self.width, self.height, normals=self._normals(face.vertices),
+                                      parts=parts)
         nodes = self.face_scene.scene.mesh_nodes
         self._gl.draw_order = sorted(nodes, key=lambda node: node.mesh.name != "skin")
         self._gl.behind = frozenset(id(p) for node in nodes if node.mesh.name != "skin" for p in node.mesh.primitives)
         self._gl._update_context(self.face_scene.scene, self._flags)  # upload every buffer once
         self._vbo = self.face_scene.skin._buffers[0]
-        self._interleaved = np.empty((len(face.vertices), 6), dtype=np.float32)
+        # the skin VBO interleaves position, normal and (if the skin has vertex colours) colour
+        colors = self.face_scene.skin.color_0
+        self._interleaved = np.empty((len(face.vertices), 6 if colors is None else 10), dtype=np.float32)
+        if colors is not None:
+            self._interleaved[:, 6:] = colors
         self.frames_rendered = 0
         self._closed = False
 
@@ -324,7 +330,7 @@ class Renderer:
         """Overwrite the skin's interleaved position+normal VBO in place (glBufferSubData)."""
         GL = self._GL
         self._interleaved[:, :3] = vertices
-        self._interleaved[:, 3:] = self._normals(vertices)
+        self._interleaved[:, 3:6] = self._normals(vertices)
         GL.glBindBuffer(GL.GL_ARRAY_BUFFER, self._vbo)
         GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, self._interleaved.nbytes, self._interleaved)
         GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
@@ -333,8 +339,8 @@ class Renderer:
         """RGB image uint8 (height, width, 3) of the face with `vertices` (N, 3); None = rest pose."""
         self._check_thread()
         vertices = self.face.vertices if vertices is None else np.asarray(vertices, dtype=np.float64)
-        if vertices.shape != self._interleaved[:, :3].shape:
-            raise ValueError(f"vertices must have shape {self._interleaved[:, :3].shape}, not {vertices.shape}")
+        if vertices.shape != (len(self._interleaved), 3):
+            raise ValueError(f"vertices must have shape {(len(self._interleaved), 3)}, not {vertices.shape}")
         if not np.isfinite(vertices).all():
             raise ValueError("vertices contain NaN or infinity")
         self._context.make_current()

@@ -19,6 +19,8 @@ SCLERA_COLOR = (0.92, 0.90, 0.86)
 IRIS_COLOR = (0.28, 0.18, 0.10)
 PUPIL_COLOR = (0.02, 0.02, 0.02)
 MOUTH_COLOR = (0.16, 0.045, 0.05)
+LIP_COLOR = (0.55, 0.25, 0.22)
+LIP_SMOOTHING = 2  # rounds of neighbour averaging that soften the edge of the lip tint
 SOCKET_COLOR = (0.30, 0.13, 0.12)
 AMBIENT = (0.10, 0.095, 0.095)
 Y_FOV = np.radians(24.0)
@@ -93,13 +95,22 @@ def _point(face, name) -> np.ndarray:
     return face.vertices[face.landmarks[name]]
 
 
-def eyeball(center, radius, subdivisions=4, iris_angle=np.radians(30), pupil_angle=np.radians(12)):
-    """Sphere looking along +z: white sclera, dark iris, black pupil (vertex colours)."""
-    sphere = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
+def eyeball(center, radius, iris_angle=np.radians(30), pupil_angle=np.radians(12), sections=64):
+    """Sphere looking along +z: white sclera, dark iris, black pupil with round, crisp edges.
+
+    A surface of revolution about z with a pair of close rings at each colour edge, so the
+    iris and pupil are circles (an icosphere's vertex colours give hexagons).
+    """
+    edge = np.radians(0.4)
+    latitudes = np.unique(np.concatenate([
+        np.linspace(0.0, np.pi, 25), [pupil_angle - edge, pupil_angle + edge, iris_angle - edge, iris_angle + edge],
+        np.linspace(0.0, iris_angle + edge, 8)]))
+    latitudes = latitudes[::-1]  # from the back pole to the front one: faces wind outward
+    sphere = trimesh.creation.revolve(np.column_stack([np.sin(latitudes), np.cos(latitudes)]), sections=sections)
     unit = np.asarray(sphere.vertices)
-    cos_to_front = unit[:, 2]
-    colors = np.where((cos_to_front > np.cos(pupil_angle))[:, None], PUPIL_COLOR,
-                      np.where((cos_to_front > np.cos(iris_angle))[:, None], IRIS_COLOR, SCLERA_COLOR))
+    angle = np.arccos(np.clip(unit[:, 2], -1.0, 1.0))
+    colors = np.where((angle < pupil_angle)[:, None], PUPIL_COLOR,
+                      np.where((angle < iris_angle)[:, None], IRIS_COLOR, SCLERA_COLOR))
     return unit * radius + center, np.asarray(sphere.faces), colors
 
 
@@ -167,6 +178,24 @@ class FaceScene:
     layout: FaceLayout
 
 
+def skin_colors(face) -> np.ndarray | None:
+    """Per-vertex RGBA multipliers of the skin colour (lips tinted from face.parts["lips"]), or None."""
+    lips = getattr(face, "parts", {}).get("lips")
+    if lips is None or len(lips) == 0:
+        return None
+    from .normals import face_incidence
+
+    incidence = face_incidence(face.faces, len(face.vertices))
+    degree = np.maximum(np.asarray(incidence.sum(axis=1)).ravel(), 1)
+    weight = np.zeros(len(face.vertices))
+    weight[np.unique(face.faces[np.asarray(lips)])] = 1.0
+    for _ in range(LIP_SMOOTHING):
+        weight = (incidence @ (incidence.T @ weight / 3.0)) / degree
+    tint = np.asarray(LIP_COLOR) / np.asarray(SKIN_COLOR)
+    rgb = 1.0 + weight[:, None] * (tint - 1.0)
+    return np.hstack([rgb, np.ones((len(rgb), 1))])
+
+
 def skin_material():
     """Warm, fairly rough, non-metallic skin (double-sided so lip insides never show the background)."""
     import pyrender
@@ -199,8 +228,9 @@ def _part_primitive(part: StaticPart):
                               color_0=colors, material=material, mode=4)
 
 
-def build_scene(face, width: int, height: int, vertices=None, normals=None) -> FaceScene:
-    """pyrender.Scene with the skin (from `vertices`, default the rest pose), parts, lights, camera."""
+def build_scene(face, width: int, height: int, vertices=None, normals=None, parts: bool = True) -> FaceScene:
+    """pyrender.Scene with the skin (from `vertices`, default the rest pose), lights, camera and,
+    if `parts`, the eyeballs and the mouth bag."""
     import pyrender
 
     from .normals import VertexNormals
@@ -211,9 +241,9 @@ def build_scene(face, width: int, height: int, vertices=None, normals=None) -> F
     layout = layout_face(face, width, height)
     scene = pyrender.Scene(bg_color=(*BACKGROUND, 1.0), ambient_light=AMBIENT, name=face.name)
     skin = pyrender.Primitive(positions=vertices, normals=normals, indices=face.faces,
-                              material=skin_material(), mode=4)
+                              color_0=skin_colors(face), material=skin_material(), mode=4)
     scene.add(pyrender.Mesh([skin], name="skin"))
-    if layout.parts:
+    if parts and layout.parts:
         scene.add(pyrender.Mesh([_part_primitive(merge_parts(layout.parts))], name="static_parts"))
     for pose, (_, color, intensity) in zip(layout.light_poses, LIGHTS):
         scene.add(pyrender.DirectionalLight(color=color, intensity=intensity), pose=pose)

@@ -8,6 +8,7 @@ chin). The grid in (u, v) is piecewise uniform with every landmark on a grid nod
 sit at the same analytic positions at every resolution. Eye and mouth openings are seams: along
 the seam row the vertices between the corners are doubled, the upper copies moved to the upper
 lid/lip edge curve and the lower copies to the lower one, and the rows nearby are warped to follow.
+`Face.parts` names the triangles of the lips and of each eye's lids.
 """
 from __future__ import annotations
 
@@ -111,6 +112,19 @@ def eye_lower_offset(au):
     """Depth of the lower lid edge below the seam line (0 at and beyond the corners)."""
     t = _eye_t(au)
     return np.where(np.abs(t) < 1.0, EYE_LOWER_HEIGHT * (1.0 - t * t) * (1.0 + 0.25 * t), 0.0)
+
+
+def upper_lip_border(u):
+    """v of the upper lip's vermilion border (the cupid's bow)."""
+    au = np.abs(u)
+    border = 0.32 + 0.05 * _pair(u, 0.3, 0.12) - 0.05 * _gauss(au, 0.1)
+    return MOUTH_ROW + border * (1.0 - 0.45 * (au / MOUTH_CORNER_U) ** 2)
+
+
+def lower_lip_border(u):
+    """v of the lower lip's lower vermilion edge."""
+    t = np.clip(np.abs(u) / MOUTH_CORNER_U, 0.0, 1.0)
+    return MOUTH_ROW - 0.46 * (1.0 - 0.5 * t * t)
 
 
 def mouth_half_gap(au):
@@ -217,11 +231,11 @@ def feature_height(u, v, x, y, z):
     dorsum *= np.where(v > EYE_ROW + 0.1, _gauss(v - EYE_ROW - 0.1, 0.45), 1.0)
     dorsum *= np.where(v < -0.1, _gauss(v + 0.1, 0.28), 1.0)
     h += dorsum
-    h += 0.3 * _bump(u, v, 0.0, -0.15, 0.32, 0.3)
+    h += 0.36 * _bump(u, v, 0.0, -0.2, 0.3, 0.28)
     h += 0.42 * _bump(u, v, 0.62, -0.45, 0.26, 0.22)
     h -= 0.1 * _bump(u, v, 0.84, -0.3, 0.12, 0.3)  # alar crease
     h += 0.25 * _bump(u, v, 0.0, -0.55, 0.14, 0.2)  # columella
-    h -= 0.22 * _bump(u, v, 0.33, -0.62, 0.11, 0.07)  # nostril
+    h -= 0.14 * _bump(u, v, 0.3, -0.6, 0.1, 0.07)  # nostril
 
     # philtrum: a shallow groove between two ridges from the nose to the lip
     phil = _smoothstep((v - MOUTH_ROW - 0.3) / 0.15) * _smoothstep((-0.65 - v) / 0.2)
@@ -234,8 +248,7 @@ def feature_height(u, v, x, y, z):
 
     # lips: the upper with a cupid's bow border, the lower fuller; both roll in at the slit
     envelope = np.exp(-((au / 1.28) ** 4))
-    border = MOUTH_ROW + 0.32 + 0.05 * _pair(u, 0.3, 0.12) - 0.05 * _gauss(au, 0.1)
-    border = MOUTH_ROW + (border - MOUTH_ROW) * (1.0 - 0.45 * (au / MOUTH_CORNER_U) ** 2)
+    border = upper_lip_border(u)
     above = (v - MOUTH_ROW) / np.maximum(border - MOUTH_ROW, 1e-3)  # 0 at the slit, 1 at the border
     h += 0.42 * envelope * np.exp(-((above - 0.5) / 0.55) ** 4)
     h += 0.04 * envelope * _gauss(v - border, 0.04)  # the white roll of the border
@@ -260,6 +273,9 @@ def feature_height(u, v, x, y, z):
     along = 1.0 - _smoothstep((np.abs(_eye_t(au)) - 0.9) / 0.35)
     d = np.where(v >= seam, d_up, d_lo)
     h -= along * 0.07 * _gauss(np.maximum(d, 0.0), 0.07)
+    # upper lid crease (the fold above the lid) and a faint line under the lower lid
+    crease = 1.0 - _smoothstep((np.abs(_eye_t(au)) - 0.7) / 0.45)
+    h -= crease * (0.07 * _gauss(d_up - 0.27, 0.06) + 0.025 * _gauss(d_lo - 0.22, 0.07))
     return h
 
 
@@ -313,7 +329,7 @@ def _warped_rows(u, v):
 
 
 def _build_grid(spacing):
-    """Vertices (as (u, v) parameters), triangles and the seam copies of the grid."""
+    """Grid nodes as (u, v) parameters (seam copies appended) and the quads' corner indices."""
     u, v = _grid_axes(spacing)
     n_rows, n_cols = len(v), len(u)
     vw = _warped_rows(u, v)
@@ -322,12 +338,11 @@ def _build_grid(spacing):
     index = np.arange(n_rows * n_cols).reshape(n_rows, n_cols)
     above, below = index.copy(), index.copy()  # vertex used by quads above / below a node
     au = np.abs(u)
-    copies = {}
     next_index = n_rows * n_cols
-    for name, row_v, cols, upper_offset, lower_offset in (
-        ("eye", EYE_ROW, (au > EYE_INNER_U) & (au < EYE_OUTER_U),
+    for row_v, cols, upper_offset, lower_offset in (
+        (EYE_ROW, (au > EYE_INNER_U) & (au < EYE_OUTER_U),
          lambda a: eye_tilt(a) + eye_upper_offset(a), lambda a: eye_tilt(a) - eye_lower_offset(a)),
-        ("mouth", MOUTH_ROW, au < MOUTH_CORNER_U, mouth_half_gap, lambda a: -mouth_half_gap(a)),
+        (MOUTH_ROW, au < MOUTH_CORNER_U, mouth_half_gap, lambda a: -mouth_half_gap(a)),
     ):
         r = int(np.flatnonzero(np.isclose(v, row_v))[0])
         c = np.flatnonzero(cols)
@@ -336,11 +351,10 @@ def _build_grid(spacing):
         params[0][upper_ids, 1] = row_v + upper_offset(au[c])
         params.append(np.stack([u[c], row_v + lower_offset(au[c])], axis=1))
         above[r, c], below[r, c] = upper_ids, lower_ids
-        copies[name] = (r, c, upper_ids, lower_ids)
     params = np.concatenate(params)
     bl, br = above[:-1, :-1].ravel(), above[:-1, 1:].ravel()
     tl, tr = below[1:, :-1].ravel(), below[1:, 1:].ravel()
-    return params, (bl, br, tl, tr), copies, (u, v)
+    return params, (bl, br, tl, tr)
 
 
 def _triangulate(points, quads):
@@ -390,7 +404,7 @@ def make_default_face(resolution: int | None = None) -> Face:
     resolution = DEFAULT_RESOLUTION if resolution is None else int(resolution)
     if resolution < MIN_RESOLUTION:
         raise FasError(f"default face: resolution {resolution} is below the minimum {MIN_RESOLUTION}")
-    params, quads, copies, _ = _build_grid(_spacing_for(resolution))
+    params, quads = _build_grid(_spacing_for(resolution))
     vertices = surface_point(params[:, 0], params[:, 1])
     faces = _triangulate(vertices, quads)
     landmarks = {}
@@ -404,7 +418,11 @@ def _parts(params, faces):
     """Face-index groups for the renderer: lips and each eye's lids."""
     centroid = params[faces].mean(axis=1)
     au, v = np.abs(centroid[:, 0]), centroid[:, 1]
-    lips = (au < MOUTH_CORNER_U + 0.1) & (v > MOUTH_ROW - 0.5) & (v < MOUTH_ROW + 0.4)
+    u = centroid[:, 0]
+    taper = np.sqrt(np.clip(1.0 - (au / (MOUTH_CORNER_U + 0.05)) ** 2, 0.0, None))
+    top = MOUTH_ROW + (upper_lip_border(u) - MOUTH_ROW) * taper
+    bottom = MOUTH_ROW + (lower_lip_border(u) - MOUTH_ROW) * taper
+    lips = (v < top) & (v > bottom)
     lids = np.hypot((au - EYE_CENTER_U) / 1.15, (v - EYE_ROW) / 0.6) < 1.0
     side = centroid[:, 0] > 0
     return {"lips": np.flatnonzero(lips), "eye_left": np.flatnonzero(lids & side),

@@ -1,0 +1,72 @@
+"""The main job: a scripted performance from simulated boxes through the whole pipeline.
+
+A fader box (a simulated nanoKONTROL2) and a microcontroller (a simulated six-pot Arduino on a
+pty) perform for a few seconds; the live loop maps, resolves, deforms and renders every frame and
+records the take; the take is then replayed offline to `demo.mp4`, and the AU library is rendered
+as a contact sheet.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+from fas_control.paths import config_path
+
+DEMO_MAPPING = "demo.toml"
+
+
+def add_arguments(p):
+    p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
+    p.add_argument("--seconds", type=float, default=12.5, help="length of the performance")
+    p.add_argument("--fps", type=float, default=30.0, help="live and video frame rate")
+    p.add_argument("--size", type=int, default=512, help="video frame size in pixels (square)")
+    p.add_argument("--resolution", type=int, help="default-face vertex count")
+    p.add_argument("--no-sheet", action="store_true", help="skip the AU contact sheet")
+
+
+def run(args):
+    from fas_control.facs.sheet import write_au_sheet
+    from fas_control.live import LiveSession
+    from fas_control.live.setup import device_specs, open_readers, stop_on_signals
+    from fas_control.logs import read_take
+    from fas_control.logs.replay import build_pipeline, frame_count, render_to_video, replay_frames
+    from fas_control.pipeline import Pipeline
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    mapping_path = config_path("mappings", DEMO_MAPPING)
+    log_path = out / "demo-take.jsonl"
+
+    print(f"demo: live take ({args.seconds:g} s, {args.fps:g} fps) from a simulated fader box and "
+          f"microcontroller -> {log_path}", file=sys.stderr)
+    pipeline = Pipeline.build("default", mapping_path=mapping_path, resolution=args.resolution)
+    readers = open_readers(device_specs(pipeline.mapping, {}))
+    session = LiveSession(pipeline, readers, fps=args.fps, record_path=log_path, size=(args.size, args.size),
+                          header={"mapping": str(mapping_path), "face": "default", "resolution": args.resolution,
+                                  "rig": getattr(pipeline.rig, "name", None)},
+                          status_stream=sys.stderr)
+    with stop_on_signals(session.stop_event):
+        summary = session.run(duration_s=args.seconds)
+
+    take = read_take(log_path)
+    replay, _ = build_pipeline(take)
+    video = out / "demo.mp4"
+    print(f"demo: rendering the take offline -> {video}", file=sys.stderr)
+    written = render_to_video(replay_frames(take, replay, args.fps), replay.face, video, args.fps, args.size,
+                              total=frame_count(take, args.fps), progress=True)
+    sheet = None
+    if not args.no_sheet:
+        sheet = out / "demo-sheet.png"
+        print(f"demo: AU contact sheet -> {sheet}", file=sys.stderr)
+        write_au_sheet("default", pipeline.library_path, sheet, resolution=args.resolution)
+
+    report = {**summary.as_dict(), "video": str(video), "video_frames": written,
+              "sheet": str(sheet) if sheet else None, "log": str(log_path), "log_problems": take.problems}
+    (out / "summary.json").write_text(json.dumps(report, indent=1) + "\n")
+    stats = summary.stats
+    print(f"demo: {stats['frames_computed']} frames computed, {stats['frames_rendered']} rendered live at "
+          f"{stats['fps']:.1f} fps; input-to-frame latency p50 {stats['latency_p50_ms']:.1f} ms, "
+          f"p99 {stats['latency_p99_ms']:.1f} ms; dropped {stats['frames_skipped'] + stats['frames_superseded']}; "
+          f"{stats['events']} events; video {written} frames. Summary: {out / 'summary.json'}")
+    return 0
