@@ -78,6 +78,38 @@ def _faults(axes, buttons):
         Garbage(1.8, nbytes=48, seed=2)])
 
 
+def _keyframed(tracks: list[list[tuple[float, float]]]):
+    """A builder: axis i follows keyframes [(t, value), ...], linear in between (a ramp per segment)."""
+    def build(axes, buttons):
+        items = []
+        for name, keys in zip(axes, tracks):
+            items += [Ramp(name, v0, v1, t0, t1 - t0) for (t0, v0), (t1, v1) in zip(keys, keys[1:])]
+        return Script(items + [Hold(b, 0.0, 0.0, 12.5) for b in buttons])
+    return build
+
+
+# The demo performance (12.5 s): a smile, surprise with the jaw dropping, a blink, anger, sadness,
+# a wink with a half smile, disgust. Faders 1-8 = AU1 AU2 AU4 AU6 AU12 AU15 AU26 AU45 and pots
+# 1-5 = AU9 AU10 AU23 AU46 L12 in configs/mappings/demo.toml.
+_PERFORMANCE_FADERS = [
+    [(0, 0), (3.0, 0), (3.6, 0.9), (4.8, 0.9), (5.4, 0), (8.0, 0), (8.6, 0.8), (9.8, 0.8), (10.2, 0), (12.5, 0)],
+    [(0, 0), (3.0, 0), (3.6, 0.9), (4.8, 0.9), (5.4, 0), (12.5, 0)],
+    [(0, 0), (6.0, 0), (6.5, 0.9), (7.6, 0.9), (8.0, 0), (8.6, 0.5), (9.8, 0.5), (10.2, 0), (12.5, 0)],
+    [(0, 0), (0.5, 0), (1.3, 0.8), (2.4, 0.8), (3.0, 0), (12.5, 0)],
+    [(0, 0), (0.5, 0), (1.3, 1.0), (2.4, 1.0), (3.0, 0), (12.5, 0)],
+    [(0, 0), (8.0, 0), (8.6, 0.9), (9.8, 0.9), (10.2, 0), (11.0, 0), (11.5, 0.5), (12.2, 0), (12.5, 0)],
+    [(0, 0), (3.2, 0), (3.8, 0.8), (4.8, 0.8), (5.4, 0), (12.5, 0)],
+    [(0, 0), (5.6, 0), (5.75, 1.0), (5.85, 1.0), (6.0, 0), (12.5, 0)],
+]
+_PERFORMANCE_POTS = [
+    [(0, 0), (11.0, 0), (11.4, 0.9), (11.9, 0.9), (12.3, 0), (12.5, 0)],
+    [(0, 0), (11.0, 0), (11.4, 0.7), (11.9, 0.7), (12.3, 0), (12.5, 0)],
+    [(0, 0), (6.0, 0), (6.5, 0.8), (7.6, 0.8), (8.0, 0), (12.5, 0)],
+    [(0, 0), (10.3, 0), (10.5, 1.0), (10.8, 1.0), (11.0, 0), (12.5, 0)],
+    [(0, 0), (10.2, 0), (10.5, 0.7), (10.8, 0.7), (11.0, 0), (12.5, 0)],
+]
+
+
 SCRIPTS = {s.name: s for s in (
     NamedScript("demo", _demo, description="every axis a slow sine, buttons blink"),
     NamedScript("sweep", _sweep, description="each axis ramps 0..1..0 in turn, 2 s apiece"),
@@ -85,6 +117,10 @@ SCRIPTS = {s.name: s for s in (
     NamedScript("steps", _steps, description="all axes step 0.25 <-> 0.75 twice a second"),
     NamedScript("faults", _faults, description="demo motion with garbage, drops, bad messages, a flood, "
                                                "an unplug/replug (3 s, repeated)"),
+    NamedScript("performance-faders", _keyframed(_PERFORMANCE_FADERS), loop=False,
+                description="the demo performance, fader box part (12.5 s)"),
+    NamedScript("performance-pots", _keyframed(_PERFORMANCE_POTS), loop=False,
+                description="the demo performance, microcontroller part (12.5 s)"),
 )}
 
 

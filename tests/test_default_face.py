@@ -239,6 +239,20 @@ def test_each_muscle_moves_its_landmark_in_the_anatomical_direction(deformer, fa
     np.testing.assert_allclose(away * [-1, 1, 1], moved, atol=1e-9)  # the two sides mirror each other
 
 
+def test_no_linear_or_sheet_muscle_folds_the_skin_at_full_activation(deformer, face, rig):
+    def normals(vertices):
+        t = vertices[face.faces]
+        return np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+
+    rest = normals(face.vertices)
+    for muscle in rig.muscles:
+        if muscle.type not in ("linear", "sheet"):
+            continue
+        moved = normals(deformer.deform({muscle.name: 2.0}))
+        flipped = int((np.einsum("ij,ij->i", rest, moved) <= 0).sum())
+        assert flipped == 0, (muscle.name, flipped)
+
+
 def test_mouth_sphincter_draws_the_corners_in(deformer, face):
     v = deformer.deform({"orbicularis_oris": 1.0})
     for side, sign in (("left", 1), ("right", -1)):

@@ -92,7 +92,9 @@ def test_export_then_import_round_trip(tmp_path):
               ControlEvent(start + 310_000_000, "faders", "ch1.note36", 127, 1.0, "button"),
               ControlEvent(start + 320_000_000, "faders", "ch1.note36", 0, 0.0, "button"),
               ControlEvent(start + 330_000_000, "hid", "x_axis", 5, 0.5)]  # not MIDI: left out
-    n = write_midi_file(events, tmp_path / "out.mid", start)
+    lookalike = ControlEvent(start + 1, "serialbox", "ch1.cc7", 3, 0.1)  # a MIDI-like id from a serial device
+    n = write_midi_file(events + [lookalike], tmp_path / "out.mid", start,
+                        devices={"faders": "sim:midi?transport=inproc", "serialbox": "serial:/dev/ttyACM0"})
     assert n == 6
     back = read_midi_file(tmp_path / "out.mid", device="faders", start_ns=start)
     assert [(e.control, e.raw, e.value, e.kind) for e in back.events] == [

@@ -39,7 +39,7 @@ def run(args):
     if args.midi:
         from fas_control.logs.midifile import write_midi_file
 
-        n = write_midi_file(take.events, args.midi, take.start_ns)
+        n = write_midi_file(take.events, args.midi, take.start_ns, devices=take.header.get("devices"))
         say(f"{n} MIDI events -> {args.midi}")
     if args.openface:
         from fas_control.logs.export import write_openface_csv

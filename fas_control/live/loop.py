@@ -225,7 +225,7 @@ class LiveSession:
                 k += 1
                 if self.status_stream is not None and time.monotonic_ns() >= next_status:
                     next_status += int(self.status_every * 1e9)
-                    print("\r" + self.status_line(), end="", file=self.status_stream, flush=True)
+                    self._print_status(final=False)
                 if any(getattr(out, "closed", False) for out in self.outputs):  # a window was closed
                     break
         finally:
@@ -238,9 +238,15 @@ class LiveSession:
             for out in self.outputs:
                 out.close()
             if self.status_stream is not None:
-                print("\r" + self.status_line(), file=self.status_stream, flush=True)
+                self._print_status(final=True)
         return LiveSummary((time.monotonic_ns() - t0) / 1e9, self.stats.as_dict(),
                            [r.status() for r in self.readers.values()], self._logs)
+
+    def _print_status(self, final: bool) -> None:
+        """Rewrite one line on a terminal; one line per second into a file or pipe."""
+        tty = getattr(self.status_stream, "isatty", lambda: False)()
+        end = "\n" if final or not tty else ""
+        print(("\r" if tty else "") + self.status_line(), end=end, file=self.status_stream, flush=True)
 
     def status_line(self) -> str:
         return status_line(self.stats, [r.status() for r in self.readers.values()])

@@ -129,13 +129,21 @@ def _raw(event: ControlEvent, top: int) -> int:
     return min(top, max(0, round(unit * top)))
 
 
+def is_midi_spec(spec: str) -> bool:
+    """A device spec that reads MIDI: midi:..., sim:midi..., or an imported midifile:..."""
+    scheme, _, rest = str(spec).partition(":")
+    return scheme in ("midi", "midifile") or (scheme == "sim" and rest.startswith("midi"))
+
+
 def write_midi_file(events, path, start_ns: int, ticks_per_beat: int = EXPORT_TICKS_PER_BEAT,
-                    tempo: int = DEFAULT_TEMPO) -> int:
-    """Write the MIDI-originated events as a type 1 file, one track per device (named by its alias).
-    Times are quantised to ticks (50 µs by default). Returns the number of events written."""
+                    tempo: int = DEFAULT_TEMPO, devices: dict | None = None) -> int:
+    """Write the MIDI-originated events as a type 1 file, one track per device (named by its alias):
+    events with MIDI control ids from devices whose spec (in `devices`, the take's {alias: spec})
+    is MIDI or unknown. Times are quantised to ticks (50 µs by default). Returns the events written."""
+    not_midi = {a for a, spec in (devices or {}).items() if not is_midi_spec(spec)}
     by_device: dict[str, list[ControlEvent]] = {}
     for e in sorted(events, key=lambda e: e.t_ns):
-        if is_midi_control(e.control):
+        if e.device not in not_midi and is_midi_control(e.control):
             by_device.setdefault(e.device, []).append(e)
     midi = mido.MidiFile(type=1, ticks_per_beat=ticks_per_beat)
     unit = tempo * 1000  # ns per beat

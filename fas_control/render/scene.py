@@ -131,9 +131,7 @@ def eye_parts(face, side: str) -> list[StaticPart]:
         return []
     inner, outer, upper, lower = (_point(face, n) for n in names)
     width = np.linalg.norm(outer - inner)
-    rim = np.array([inner, outer, upper, lower])
-    center = rim.mean(axis=0)
-    center[1] = (upper[1] + lower[1] + inner[1] + outer[1]) / 4
+    center = np.mean([inner, outer, upper, lower], axis=0)
     radius = EYEBALL_RADIUS * width  # generous, so a wide-open lid never shows the socket
     front_z = max(upper[2], lower[2])
     eye_center = np.array([center[0], center[1], front_z - 1.02 * radius])

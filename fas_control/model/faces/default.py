@@ -159,7 +159,7 @@ def _spiral_rate(v):
     """Euler-spiral rate c(v) of the horizontal cross-section (turn angle = c u^2)."""
     jaw = _smoothstep((-v - 1.0) / 4.5)
     top = _smoothstep((v - 4.0) / 5.0)
-    return 0.042 + 0.016 * jaw + 0.008 * top
+    return 0.042 + 0.004 * jaw + 0.008 * top
 
 
 def _width_scale(v):
@@ -221,7 +221,7 @@ def feature_height(u, v, x, y, z):
 
     # lower face: the muzzle (maxilla and teeth) and the chin
     h += 0.42 * _bump(u, v, 0.0, -2.2, 1.7, 1.3)
-    h += 0.5 * _bump(u, v, 0.0, -4.0, 0.85, 0.55)
+    h += 0.62 * _bump(u, v, 0.0, -4.05, 0.85, 0.55)
     h -= 0.16 * _bump(u, v, 0.0, -3.1, 0.9, 0.22)  # groove under the lower lip
 
     # nose: dorsum from the bridge to the tip, tip bulb, alae, columella
