@@ -66,22 +66,23 @@ def _jack_rows(count: int = 400, spacing_s: float = 0.002) -> list[tuple]:
     from sim.midi_box import JackServer, MidiBox
 
     server = None
-    if not jack_running():
+    if not jack_running(quick=True):
         server = JackServer(name=f"fas-bench-{os.getpid()}").start()
     try:
         with MidiBox("jack") as box:
             reader = devices.open_device(box.reader_spec(), alias="bench")
             events: queue.Queue = queue.Queue()
             reader.start(events.put)
-            raw_times: list[int] = []
+            raw_times: list[tuple[int, tuple]] = []
             floor = rtmidi.MidiIn(rtapi=rtmidi.API_UNIX_JACK, name="fas-bench-floor")
             ports = floor.get_ports()
             floor.open_port(next(i for i, p in enumerate(ports) if box.port_name in p))
-            floor.set_callback(lambda msg, _d, now=time.monotonic_ns: raw_times.append(now()))
+            floor.set_callback(lambda msg, _d, now=time.monotonic_ns: raw_times.append((now(), tuple(msg[0]))))
             deadline = time.monotonic() + 3
             while reader.status().state != "connected" and time.monotonic() < deadline:
                 time.sleep(0.01)
             time.sleep(0.1)
+            xruns = server.xruns() if server is not None else None
             for i in range(count):
                 box.send(f"ch1.cc{64 + i % 2}", (i // 2 % 120 + 1) / 127)
                 time.sleep(spacing_s)
@@ -93,18 +94,31 @@ def _jack_rows(count: int = 400, spacing_s: float = 0.002) -> list[tuple]:
             got = []
             while not events.empty():
                 got.append(events.get())
-        sent = np.array([t for t, *_ in box.sent], dtype=np.int64)
-        ours = np.array([e.t_ns for e in got], dtype=np.int64)
-        floor_t = np.array(raw_times, dtype=np.int64)
-        n = min(len(sent), len(ours), len(floor_t))
-        lat, lat_floor = (ours[:n] - sent[:n]) / 1e6, (floor_t[:n] - sent[:n]) / 1e6
+        if server is not None:
+            xruns = server.xruns() - xruns
+        by_bytes = {}
+        for t, _control, _raw, data in box.sent:
+            by_bytes.setdefault(tuple(data), []).append(t)
+
+        def latency_ms(arrivals):
+            """Arrival minus the latest send of the same message before it (drops do not shift pairs)."""
+            out = []
+            for t, key in arrivals:
+                sends = [s for s in by_bytes.get(key, []) if s <= t]
+                if sends:
+                    out.append((t - sends[-1]) / 1e6)
+            return np.array(out)
+
+        ours = latency_ms([(e.t_ns, (0xB0, int(e.control.split("cc")[1]), e.raw)) for e in got])
+        floor_ms = latency_ms(raw_times)
+        note = "" if xruns is None else f", {xruns} xruns"
         rows = []
         for label, q in (("median", 50), ("p99", 99)):
-            a, b = float(np.percentile(lat, q)), float(np.percentile(lat_floor, q))
-            rows.append((f"midi JACK send->event latency {label} ms (vs bare rtmidi callback)", a, b,
+            a, b = float(np.percentile(ours, q)), float(np.percentile(floor_ms, q))
+            rows.append((f"midi JACK send->event latency {label} ms (vs bare rtmidi{note})", a, b,
                          a / b if b > 0 else float("nan")))
-        rows.append(("midi JACK events delivered (vs sent)", float(len(ours)), float(len(sent)),
-                     len(ours) / max(1, len(sent))))
+        rows.append(("midi JACK events delivered (vs sent)", float(len(got)), float(len(box.sent)),
+                     len(got) / max(1, len(box.sent))))
         return rows
     finally:
         if server is not None:

@@ -7,7 +7,6 @@ Control ids and the decoding rules are described in docs/midi.md.
 """
 from __future__ import annotations
 
-import glob
 import logging
 import os
 import sys
@@ -194,6 +193,8 @@ class MidiDecoder:
     channel: 1-16 to read only that channel. cc14: "auto" (learn MSB/LSB pairs seen back to back),
     "off", or MSB CC numbers (0-31) that are 14-bit on every channel. nrpn: "auto" | "off".
     pb: "bipolar" (-1..1) or "unipolar" (0..1) for pitch bend the profile does not name.
+    pair_window_ns: two halves of a 14-bit value closer than this are one pair (10 ms: more than a
+    JACK period, so a pair split across two periods still counts).
     Bad input is counted in `problems` (kind -> count), which `take_problems()` drains.
     """
 
@@ -201,7 +202,7 @@ class MidiDecoder:
 
     def __init__(self, device: str = "midi", profile: Profile | None = None, channel: int | None = None,
                  cc14: str | Iterable[int] = "auto", nrpn: str = "auto", pb: str = "bipolar",
-                 pair_window_ns: int = 2_000_000):
+                 pair_window_ns: int = 10_000_000):
         self.device, self.channel = device, channel
         self.pair_window_ns = pair_window_ns
         self.nrpn = nrpn != "off"
@@ -479,13 +480,12 @@ def normalize_api(name: str) -> str:
 
 
 def jack_running(quick: bool = False) -> bool:
-    """Whether a JACK server answers (rtmidi never starts one); `quick` first looks for its socket."""
+    """Whether a JACK server answers (rtmidi never starts one); `quick` only looks for its socket."""
     import rtmidi
 
-    if quick and sys.platform.startswith("linux"):
+    if quick and sys.platform.startswith("linux"):  # jackd's socket; opening a probe client makes xruns
         server = os.environ.get("JACK_DEFAULT_SERVER", "default")
-        if not glob.glob(f"/dev/shm/jack_{glob.escape(server)}_{os.getuid()}_*"):
-            return False
+        return os.path.exists(f"/dev/shm/jack_{server}_{os.getuid()}_0")
     try:
         probe = rtmidi.MidiIn(rtapi=rtmidi.API_UNIX_JACK, name="fas-control-probe")
     except Exception:
@@ -557,59 +557,67 @@ def list_devices() -> list[str]:
 
 
 class _RtmidiBackend:
-    """Ports of one rtmidi API; one MidiIn both lists and opens (one client on JACK)."""
+    """Ports of one rtmidi API: a long-lived probe MidiIn lists them; each open port gets its own MidiIn.
+
+    (On JACK every new client reorders the graph: opening one per presence check caused xruns.)
+    """
 
     def __init__(self, api: str, client_name: str = "fas-control"):
         self.api, self.client_name = api, client_name
-        self._midi_in = None
+        self._probe = None
 
-    def _instance(self):
-        if self._midi_in is None:
-            import rtmidi
+    def _new_midi_in(self, name: str):
+        import rtmidi
 
-            if self.api == "alsa" and not os.path.exists(ALSA_SEQ):  # rtmidi would print its own error
-                raise OSError(f"{ALSA_SEQ} missing")
-            if self.api == "jack" and not jack_running(quick=True):
-                raise OSError("JACK server not running")
-
-            self._midi_in = rtmidi.MidiIn(rtapi=_rtmidi_api(self.api), name=self.client_name)
-            self._midi_in.ignore_types(sysex=False, timing=True, active_sense=True)
-        return self._midi_in
+        if self.api == "alsa" and not os.path.exists(ALSA_SEQ):  # rtmidi would print its own error
+            raise OSError(f"{ALSA_SEQ} missing")
+        if self.api == "jack" and not jack_running(quick=True):
+            raise OSError("JACK server not running")
+        return rtmidi.MidiIn(rtapi=_rtmidi_api(self.api), name=name)
 
     def port_names(self) -> list[str]:
+        if self.api == "jack" and self._probe is not None and not jack_running(quick=True):
+            self.discard()  # the server went away: this client is dead, make a new one when it is back
         try:
-            return list(self._instance().get_ports())
+            if self._probe is None:
+                self._probe = self._new_midi_in(f"{self.client_name}-probe")
+            return list(self._probe.get_ports())
         except Exception:
             self.discard()
             raise
 
     def open(self, name: str, callback: Callable[[list[int], int], None]):
-        midi_in = self._instance()
-        ports = midi_in.get_ports()
-        if name not in ports:
-            raise OSError(f"MIDI port {name!r} is gone")
+        midi_in = self._new_midi_in(self.client_name)
+        try:
+            ports = midi_in.get_ports()
+            if name not in ports:
+                raise OSError(f"MIDI port {name!r} is gone")
 
-        def on_message(event, _data, monotonic_ns=time.monotonic_ns):
-            callback(event[0], monotonic_ns())
+            def on_message(event, _data, monotonic_ns=time.monotonic_ns):
+                callback(event[0], monotonic_ns())
 
-        midi_in.open_port(ports.index(name), "in")
-        midi_in.set_callback(on_message)
+            midi_in.ignore_types(sysex=False, timing=True, active_sense=True)
+            midi_in.open_port(ports.index(name), "in")
+            midi_in.set_callback(on_message)
+        except BaseException:
+            midi_in.delete()
+            raise
         return midi_in
 
     def close(self, handle) -> None:
         try:
             handle.cancel_callback()
             handle.close_port()
-        except Exception:
-            self.discard()
+        finally:
+            handle.delete()
 
     def discard(self) -> None:
-        if self._midi_in is not None:
+        if self._probe is not None:
             try:
-                self._midi_in.delete()
+                self._probe.delete()
             except Exception:
                 pass
-            self._midi_in = None
+            self._probe = None
 
 
 class _InprocBackend:

@@ -25,8 +25,8 @@ from typing import Iterable
 
 import numpy as np
 
-from devices.midi import INPROC, MIDI_ID, InprocOutput, encode_relative
-from devices.profiles import ControlSpec, Profile, load_profile
+from devices.midi import InprocOutput, encode_relative
+from devices.profiles import MIDI_ID, ControlSpec, Profile, load_profile
 from fas_control.errors import FasError
 
 from .gestures import Drop, Flood, Garbage, Script, Unplug
@@ -122,7 +122,10 @@ class MidiBox:
                     chunk = data[i:i + 3]
                     if len(chunk) > 1 and chunk[0] == 0xF0 and chunk[-1] != 0xF7:
                         chunk = chunk[:1]  # rtmidi wants a whole sysex; keep the start byte only
-                    self._port.send_message(chunk)
+                    try:
+                        self._port.send_message(chunk)
+                    except (ValueError, TypeError):  # a chunk rtmidi refuses never reaches the wire
+                        pass
 
     def send(self, control: str, value: float) -> list[int]:
         """Encode value (0..1) for the control and send it if its raw value changed; returns the bytes."""
@@ -139,9 +142,10 @@ class MidiBox:
             steps = position - self._rel_position.get(control, 0)
             if steps == 0:
                 return []
-            steps = max(-63, min(63, steps))
-            self._rel_position[control] = self._rel_position.get(control, 0) + steps
-            raw, data = steps, [0xB0 | ch - 1, int(m["ccn"]), encode_relative(steps, spec.encoding)]
+            self._rel_position[control] = position
+            chunks = [max(-63, min(63, steps - done)) for done in range(0, steps, 63 if steps > 0 else -63)]
+            raw, data = steps, [b for chunk in chunks
+                                for b in (0xB0 | ch - 1, int(m["ccn"]), encode_relative(chunk, spec.encoding))]
         elif m["cc"]:
             raw = round(value * 127) if spec.kind != "button" else (127 if value >= 0.5 else 0)
             data = [0xB0 | ch - 1, int(m["ccn"]), raw]
@@ -276,8 +280,9 @@ class MidiBox:
         elif isinstance(action, Drop):
             t0 = start + action.t0
             self._drop = (t0, t0 + action.duration, action.probability, np.random.default_rng(action.seed))
-        else:
+        elif isinstance(action, tuple):
             self.send(*action)
+        # other faults (e.g. another twin's BadReport) mean nothing on MIDI
 
 
 def demo_script(controls: list[str], duration: float = 4.0) -> Script:

@@ -67,7 +67,8 @@ def test_killed_take_with_a_torn_last_record_replays(tmp_path):
     take = read_take(path)
     assert len(take.problems) == 1 and "truncated last record" in take.problems[0]
     events, origin, first_ns, end_ns = replay_window(take, 30.0)
-    assert end_ns == take.events[-1].t_ns and origin == take.start_ns
+    last_logged = max([take.events[-1].t_ns] + [r["t_ns"] for r in take.records])
+    assert end_ns == last_logged and origin == take.start_ns  # no end record: the take ends at its last record
     assert events == take.events
 
 

@@ -90,8 +90,8 @@ def test_14bit_cc_is_read_as_7bit_until_an_lsb_arrives():
 def test_14bit_pairs_back_to_back_are_learned_without_a_profile():
     decoder = MidiDecoder("dev")
     out = []
-    for i in range(5):
-        out += decode(cc(5, 10 + i) + cc(37, 3), decoder, t_ns=i * 10**7)
+    for i in range(5):  # a pair every 50 ms, its halves together
+        out += decode(cc(5, 10 + i) + cc(37, 3), decoder, t_ns=i * 5 * 10**7)
     controls = [e.control for e in out]
     assert controls[:5] == ["ch1.cc5", "ch1.cc37", "ch1.cc5", "ch1.cc37", "ch1.cc5"]
     assert set(controls[5:]) == {"ch1.cc14:5"}
@@ -116,7 +116,7 @@ def test_14bit_pairs_must_be_adjacent_to_be_learned():
     decoder = MidiDecoder("dev")
     out = []
     for i in range(6):  # another CC between the halves: not a pair
-        out += decode(cc(5, i) + cc(70, i) + cc(37, 3), decoder, t_ns=i * 10**7)
+        out += decode(cc(5, i) + cc(70, i) + cc(37, 3), decoder, t_ns=i * 5 * 10**7)
     assert "ch1.cc14:5" not in {e.control for e in out}
 
 
@@ -381,7 +381,7 @@ def test_inproc_lsb_first_twin_gives_exact_14bit_values(inproc_box):
     targets = [0.1, 0.5, 0.5003, 0.9, 1.0]
     for value in targets:
         box.send("ch1.cc14:9", value)
-        time.sleep(0.005)  # a pause between moves, as a hand makes
+        time.sleep(0.02)  # a pause between moves, as a hand makes
     finals = [e.raw for e in drain(q)][1::2]
     assert finals == [round(v * 16383) for v in targets]
 
@@ -397,6 +397,27 @@ def test_inproc_twin_with_profile_names(inproc_box):
                                 ("ch1.cc32", 0, 0.0, "button")]
 
 
+@pytest.mark.parametrize("encoding", sorted(ENCODER_CASES))
+def test_inproc_relative_encoder_steps_add_up(tmp_path, encoding):
+    path = tmp_path / "enc.toml"
+    path.write_text(f'name = "Enc"\ntransport = "midi"\n[controls]\n'
+                    f'enc1 = {{ id = "ch2.cc16", kind = "rel", encoding = "{encoding}" }}\n')
+    with MidiBox("inproc", profile=str(path)) as box:
+        reader = devices.open_device(box.reader_spec(), alias="enc")
+        q = queue.Queue()
+        reader.start(q.put)
+        try:
+            assert wait_for(lambda: reader.status().state == "connected")
+            for position in [0.5, 0.2, 0.9, 0.0]:
+                box.send("enc1", position)
+            events = drain(q)
+        finally:
+            reader.stop()
+    assert {e.kind for e in events} == {"rel"}
+    assert [e.value for e in events] == [63.0, 1.0, -39.0, 63.0, 26.0, -63.0, -51.0]  # at most 63 a message
+    assert sum(e.value for e in events) == 0.0
+
+
 def test_inproc_faults_garbage_drop_flood(inproc_box):
     box, open_reader = inproc_box
     reader, q = open_reader()
@@ -409,6 +430,17 @@ def test_inproc_faults_garbage_drop_flood(inproc_box):
     assert len([e for e in events if e.control == "ch1.cc22"]) == 3000
     assert [(e.control, e.raw) for e in events if e.control in ("ch1.cc20", "ch1.cc23")] == \
         [("ch1.cc20", 64), ("ch1.cc23", 127)]
+
+
+def test_bad_input_is_logged_at_most_once_a_second_per_kind(inproc_box, caplog):
+    box, open_reader = inproc_box
+    reader, q = open_reader()
+    with caplog.at_level("WARNING", logger="fas_control.devices"):
+        for _ in range(200):
+            box.send_bytes([0x01, 0x02, 0xF0, 0x01, 0xF7])
+    lines = [r.getMessage() for r in caplog.records if r.name == "fas_control.devices"]
+    assert len([m for m in lines if "(garbage)" in m]) == 1 and len([m for m in lines if "(sysex)" in m]) == 1
+    assert reader.status().counters == {"garbage": 400, "sysex": 200}
 
 
 def test_inproc_hot_plug_resumes_within_a_second(inproc_box):
@@ -475,7 +507,7 @@ def test_jack_reader_gets_the_twins_events_with_arrival_times(jack_server):
             xruns = jack_server.xruns()
             box.play(Script([Ramp("ch1.cc7", 0, 1, 0, 0.2), Ramp("ch3.pb", 0.5, 1.0, 0, 0.2),
                              Step("ch1.note36", 1.0, 0.1)]), rate=200).wait(5)
-            wait_for(lambda: q.qsize() >= len(box.sent), 2.0)
+            wait_for(lambda: q.qsize() >= len(box.sent), 3.0)
             events = drain(q)
             xruns = jack_server.xruns() - xruns
         finally:
@@ -485,9 +517,12 @@ def test_jack_reader_gets_the_twins_events_with_arrival_times(jack_server):
         assert [(e.control, e.raw) for e in events] == sent
     else:  # JACK drops (and repeats) events in an xrun, as a bare rtmidi client sees too
         assert len(events) >= 0.7 * len(sent), (len(events), len(sent), xruns)
-    for event in events:  # each value is one the box sent, and it arrived after it was sent
+    # each value is one the box sent, arriving after it was sent: within 200 ms, or within 3 s when the
+    # loaded server xruns (its dummy driver then stalls ~0.5 s; a bare rtmidi client sees the same)
+    limit_ns = 200_000_000 if xruns == 0 else 3_000_000_000
+    for event in events:
         t_sent = [t for t, control, raw, _ in box.sent if (control, raw) == (event.control, event.raw)]
-        assert t_sent and 0 <= event.t_ns - t_sent[0] < 200_000_000, event
+        assert t_sent and 0 <= event.t_ns - t_sent[0] < limit_ns, (event, xruns)
     assert events[-1].value == pytest.approx(1.0) or xruns > 0
     assert reader.status().counters == {}
 
@@ -507,13 +542,15 @@ def test_jack_hot_plug_and_garbage(jack_server):
             box.unplug()
             assert wait_for(lambda: reader.status().state == "lost", 1.0), reader.status()
             time.sleep(0.6)  # let the backoff reach its longest wait
+            xruns = jack_server.xruns()
             replugged = time.monotonic_ns()
             box.replug()
             resumed = wait_for(lambda: box.send("ch1.cc2", np.random.rand()) is not None
-                               and any(e.control == "ch1.cc2" for e in drain_into(q, seen)), 1.5, step=0.02)
+                               and any(e.control == "ch1.cc2" for e in drain_into(q, seen)), 3.0, step=0.02)
             assert resumed, reader.status()
             first = next(e for e in seen if e.control == "ch1.cc2")
-            assert (first.t_ns - replugged) / 1e9 < 1.0 and reader.status().state == "connected"
+            limit_s = 1.0 if jack_server.xruns() == xruns else 2.5  # a stalled server adds its stall
+            assert (first.t_ns - replugged) / 1e9 < limit_s and reader.status().state == "connected"
             assert sum(reader.status().counters.values()) > 0
         finally:
             reader.stop()

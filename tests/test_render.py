@@ -1,7 +1,6 @@
 """Offscreen rendering: lit pictures, in-place vertex updates, normals, leaks, threads, sheets, video."""
 from __future__ import annotations
 
-import json
 import os
 import subprocess
 import sys
@@ -364,6 +363,15 @@ def test_area_weighted_normals_sum_cross_products():
     np.add.at(expected, mesh.faces.ravel(), np.repeat(cross, 3, axis=0))
     expected /= np.linalg.norm(expected, axis=1, keepdims=True)
     np.testing.assert_allclose(VertexNormals(mesh.faces, len(vertices), "area")(vertices), expected, atol=1e-12)
+
+
+def test_corner_angles_of_known_triangles():
+    from fas_control.render.normals import corner_angles
+
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0.5, np.sqrt(3) / 2, 0], [0, 2, 0]], dtype=float)
+    angles = corner_angles(vertices, np.array([[0, 1, 2], [0, 1, 3]]))
+    np.testing.assert_allclose(angles[0], np.pi / 3)
+    np.testing.assert_allclose(angles[1], [np.pi / 2, np.arctan(2), np.arctan(0.5)])
 
 
 def test_unused_vertex_gets_zero_normal():

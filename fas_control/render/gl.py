@@ -12,6 +12,7 @@ import ctypes
 import ctypes.util
 import os
 import sys
+import threading
 
 from ..errors import FasError
 
@@ -20,6 +21,7 @@ PACKAGES = {"egl": "libegl1 libegl-mesa0", "osmesa": "libosmesa6"}
 LIBRARIES = {"egl": ("EGL", "libEGL.so.1"), "osmesa": ("OSMesa", "libOSMesa.so.8", "libOSMesa.so.6")}
 
 _chosen: str | None = None
+_lock = threading.Lock()
 
 EGL_PLATFORM_DEVICE_EXT = 0x313F
 
@@ -102,6 +104,11 @@ def _missing(platform: str, why: str) -> FasError:
 
 def choose_platform(requested: str | None = None) -> str:
     """Pick and set PYOPENGL_PLATFORM (egl or osmesa) once per process; return it."""
+    with _lock:
+        return _choose(requested)
+
+
+def _choose(requested: str | None) -> str:
     global _chosen
     if requested in (None, "", "auto"):
         requested = os.environ.get("FAS_CONTROL_GL") or os.environ.get("PYOPENGL_PLATFORM") or None

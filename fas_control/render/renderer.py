@@ -167,7 +167,7 @@ def _gl_renderer_class():
             self._program_cache.lean = lean_shader
             self.samples = int(samples)
             self._max_lights = (max_directional_lights, 1, 1) if lean_shader else None
-            self.color = np.empty((height, width, 3), dtype=np.uint8)
+            self.color = np.empty((height, width, 4), dtype=np.uint8)  # RGBA reads skip a format conversion
 
         draw_order = None  # mesh nodes front to back (skin first), so early-z skips hidden parts
         behind = frozenset()  # ids of primitives drawn in the back half of the depth range
@@ -229,8 +229,7 @@ def _gl_renderer_class():
                 GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height,
                                      GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
-            GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)
-            GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, self.color)
+            GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE, self.color)
             return self.color
 
     return FaceGLRenderer
@@ -294,6 +293,16 @@ class Renderer:
         self.platform = choose_platform(platform)
         self._owner = threading.get_ident()
         self._context = _open_context(self.platform, self.width, self.height)
+        try:
+            self._setup(face, samples, lean_shader, normals, parts)
+        except BaseException:
+            self._context.delete_context()
+            raise
+        self.frames_rendered = 0
+        self._closed = False
+
+    def _setup(self, face, samples, lean_shader, normals, parts) -> None:
+        """Build the scene and upload it into the (current) new context."""
         from OpenGL import GL
         from pyrender.constants import RenderFlags
 
@@ -318,8 +327,6 @@ class Renderer:
         self._interleaved = np.empty((len(face.vertices), 6 if colors is None else 10), dtype=np.float32)
         if colors is not None:
             self._interleaved[:, 6:] = colors
-        self.frames_rendered = 0
-        self._closed = False
 
     def _check_thread(self):
         if self._closed:
@@ -352,7 +359,7 @@ class Renderer:
             self._GL.glFinish()
             image = np.asarray(self._context._buffer)[::-1, :, :3].copy()
         else:
-            image = color[::-1].copy()
+            image = color[::-1, :, :3].copy()
         self.frames_rendered += 1
         return image
 
