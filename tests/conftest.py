@@ -30,3 +30,7 @@ def fixtures_dir() -> Path:
 def test_output() -> Path:
     TEST_OUTPUT.mkdir(exist_ok=True)
     return TEST_OUTPUT
+
+
+# One JACK server for the whole run, shared by every test module that asks for `jack_server`.
+from tests.jack_server import jack_server  # noqa: E402,F401

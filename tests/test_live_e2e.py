@@ -20,7 +20,6 @@ from fas_control.live.setup import device_specs, open_readers
 from fas_control.logs import read_take
 from fas_control.logs.replay import build_pipeline, replay_frames
 from fas_control.pipeline import Pipeline
-from tests.jack_server import jack_server  # noqa: F401
 
 REPO = Path(__file__).resolve().parent.parent
 RESOLUTION = 2000  # a small default face keeps the test quick
@@ -64,7 +63,7 @@ def run_session(mapping: Path, log: Path, seconds: float, **kwargs):
     return session, live_frames
 
 
-def test_live_take_replays_to_the_same_face(tmp_path, jack_server):  # noqa: F811
+def test_live_take_replays_to_the_same_face(tmp_path, jack_server):
     mapping = write_mapping(tmp_path / "map.toml")
     log = tmp_path / "take.jsonl"
     session, live_frames = run_session(mapping, log, 3.0)
