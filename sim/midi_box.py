@@ -342,6 +342,8 @@ def sim_reader(options: dict[str, str], spec: str | None = None, alias: str | No
 # ------------------------------------------------------------------------------------------------
 # A JACK server with the dummy driver
 # ------------------------------------------------------------------------------------------------
+_SERVER_NUMBERS = itertools.count(1)
+
 class JackServer:
     """`jackd --no-realtime -n NAME -d dummy`: started, waited for, and stopped.
 
@@ -350,7 +352,7 @@ class JackServer:
     """
 
     def __init__(self, name: str | None = None, rate: int = 48000, period: int = 256, timeout: float = 30.0):
-        self.name = name or f"fas-test-{os.getpid()}"
+        self.name = name or f"fas-test-{os.getpid()}-{next(_SERVER_NUMBERS)}"
         self.rate, self.period, self.timeout = rate, period, timeout
         self.process: subprocess.Popen | None = None
         self.startup_s: float | None = None

@@ -1,6 +1,6 @@
 """The `jack_server` fixture: a JACK server with the dummy driver for the MIDI tests (session scope).
 
-Import it into a test module: `from tests.jack_server import jack_server  # noqa: F401`.
+tests/conftest.py imports it, so every test module shares one server.
 """
 from __future__ import annotations
 

@@ -149,3 +149,28 @@ def test_default_face_and_rig(tmp_path, capsys):
     assert moved.max() > 0.05 and (moved == 0).sum() > len(moved) // 4
     rc, _, err = run_cli(["deform", "--face", "default", "--resolution", "1000", "--out", str(out)], capsys)
     assert rc == 0 and np.array_equal(np.load(out)["deformed"], np.load(out)["rest"])
+
+
+@pytest.mark.parametrize("suffix", [".obj", ".ply", ".glb"])
+def test_mesh_exported_from_the_default_face_with_landmarks_and_default_rig(tmp_path, capsys, suffix):
+    """`deform --out head.obj` of the default face, read back as mesh:PATH + landmarks + the default rig."""
+    pytest.importorskip("fas_control.model.faces.default")
+    head = tmp_path / f"head{suffix}"
+    rc, _, err = run_cli(["deform", "--face", "default", "--resolution", "2000", "--out", str(head)], capsys)
+    assert rc == 0, err
+    face, rig = load_face("default", resolution=2000)
+    landmarks = tmp_path / "head.landmarks.toml"
+    landmarks.write_text("".join(f"{n} = {i}\n" for n, i in face.landmarks.items()))
+    settings = {"zygomatic_major_left": 1.0, "orbicularis_oculi_right": 2.0, "frontalis_sheet_left": 1.5}
+    args = [a for name, v in settings.items() for a in ("--set", f"{name}={v}")] + ["--set", "jaw=4"]
+    out = tmp_path / "m.npz"
+    rc, _, err = run_cli(["deform", "--face", f"mesh:{head}", "--landmarks", str(landmarks),
+                          "--rig", str(REPO / "configs" / "rigs" / "default.toml"), *args, "--out", str(out)], capsys)
+    assert rc == 0, err
+    data = np.load(out)
+    expected = Deformer(face, rig).deform(settings, jaw=4.0)
+    assert data["deformed"].shape == expected.shape
+    np.testing.assert_array_equal(data["faces"], face.faces)
+    np.testing.assert_allclose(data["rest"], face.vertices, atol=1e-5)
+    np.testing.assert_allclose(data["deformed"], expected, atol=1e-4)
+    assert np.abs(data["deformed"] - data["rest"]).max() > 0.05

@@ -16,7 +16,6 @@ from fas_control.errors import ConfigError, FasError
 from sim.gestures import (Drop, Flood, Garbage, Hold, Jitter, Ramp, Script, Sine, Step, Unplug, noise,
                           together)
 from sim.midi_box import MidiBox, sim_reader
-from tests.jack_server import jack_server  # noqa: F401  (the session fixture)
 
 CC, NOTE_ON, NOTE_OFF, PB = 0xB0, 0x90, 0x80, 0xE0
 
