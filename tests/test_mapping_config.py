@@ -125,6 +125,21 @@ target = "AU6"
                           "(nano.ch1.cc0 is already bound at line 5)")]
 
 
+def test_control_bound_twice_is_reported_even_when_the_binding_has_other_problems():
+    found = problems('''
+[[binding]]
+control = "nano.fader1"
+target = "AU12"
+[[binding]]
+control = "nano.ch1.cc0"
+target = "AU6"
+curv = "gamma"
+''')
+    assert [(n, text.split(": ", 2)[-1]) for n, text in found] == [
+        (9, "control: control bound twice (nano.ch1.cc0 is already bound at line 5)"),
+        (11, "curv: unknown key (did you mean 'curve'?)")]
+
+
 def test_all_problems_are_collected_in_line_order():
     found = problems('''
 [[binding]]

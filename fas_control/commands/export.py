@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+import warnings
 
 from fas_control.errors import FasError
 
@@ -45,7 +46,10 @@ def run(args):
         from fas_control.logs.export import write_openface_csv
         from fas_control.logs.replay import build_pipeline, frame_origin, state_frames
 
-        pipeline, notes = build_pipeline(take, args.mapping, args.face)
+        with warnings.catch_warnings():
+            if args.quiet:  # the emotion presets' missing-AU warnings are notes too
+                warnings.simplefilter("ignore")
+            pipeline, notes = build_pipeline(take, args.mapping, args.face)
         for line in notes:
             say(line)
         fps = args.fps or float(take.header.get("fps") or 30.0)

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 
 
 def add_arguments(p):
@@ -37,8 +38,11 @@ def _load(args):
     from fas_control.logs.replay import build_pipeline
 
     take = read_source(args.log, device=args.device)
-    pipeline, notes = build_pipeline(take, args.mapping, args.face, resolution=args.resolution,
-                                     library_path=args.library, rig_path=args.rig)
+    with warnings.catch_warnings():
+        if args.quiet:  # the emotion presets' missing-AU warnings are notes too
+            warnings.simplefilter("ignore")
+        pipeline, notes = build_pipeline(take, args.mapping, args.face, resolution=args.resolution,
+                                         library_path=args.library, rig_path=args.rig)
     if not args.quiet:
         for line in take.problems + notes:
             print(f"replay: {line}", file=sys.stderr)

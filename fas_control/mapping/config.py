@@ -368,16 +368,17 @@ def _load_bindings(items, devices, profile_controls, problems: _Problems, muscle
         before = len(problems.errors)
         problems.unknown_keys(where, item, BINDING_KEYS, f"{label}: ")
         binding = _load_binding(item, where, label, devices, profile_controls, problems, muscles, aus, emotions)
-        if binding is None or len(problems.errors) > before:
-            continue
+        if binding is None or ("in_layer" in item and binding.in_layer is None):
+            continue  # control or layer unknown: a duplicate check would only add noise
         key = (binding.device, binding.control, binding.in_layer)
-        if key in seen:
+        if key in seen:  # checked even when the binding has other problems: every problem at once
             problems.add(where + ("control",), f"{label}: control",
                          f"control bound twice ({binding.device}.{binding.control} is already bound at line {seen[key]}"
                          + (f" in layer {binding.in_layer!r})" if binding.in_layer else ")"))
             continue
         seen[key] = binding.line
-        bindings.append(binding)
+        if len(problems.errors) == before:
+            bindings.append(binding)
     return bindings
 
 
