@@ -2,7 +2,7 @@
 # Sets up fas-control: Debian/Ubuntu system packages (when we may install them), then a venv.
 set -euo pipefail
 venv=${1:-.venv}
-pkgs=(libosmesa6 libegl1 libegl-mesa0 libgl1-mesa-dri jackd2 libasound2 libhidapi-hidraw0 ffmpeg)
+pkgs=(libosmesa6 libegl1 libegl-mesa0 libgl1-mesa-dri jackd2 libasound2 libhidapi-hidraw0 ffmpeg xvfb)
 missing=()
 if command -v dpkg-query >/dev/null 2>&1; then
   for p in "${pkgs[@]}"; do

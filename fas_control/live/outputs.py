@@ -144,6 +144,7 @@ class WindowOutput(Output):
         except ImportError as exc:
             raise FasError(f"--window needs Tk ({exc}); on Debian/Ubuntu: sudo apt-get install python3-tk") from exc
         self._title = title
+        self.shown = 0  # frames put on screen
         self._latest = None
         self._lock = threading.Lock()
         self._closed = threading.Event()
@@ -172,11 +173,18 @@ class WindowOutput(Output):
                 photo = ImageTk.PhotoImage(Image.fromarray(image))
                 label.configure(image=photo)
                 label.image = photo
+                self.shown += 1
             root.after(8, refresh)
 
         root.protocol("WM_DELETE_WINDOW", self._closed.set)
         root.after(8, refresh)
         root.mainloop()
+        # Tk objects must die on the thread that made them (else Tcl aborts the process)
+        label.image = None
+        del label, root, refresh
+        import gc
+
+        gc.collect()
 
     @property
     def closed(self) -> bool:
