@@ -5,16 +5,17 @@ Every figure is printed next to a baseline measured in the same run, as a ratio:
   (normals + upload + draw + readback) vs plain pyrender drawing the same mesh, static (its default
   OffscreenRenderer; as bench/render_leak.py);
 - the per-frame breakdown at 512 px for the default resolution and a lighter live one: deform
-  (`sum`, every muscle active, a new activation every frame), VertexNormals (the renderer's "area"
-  weighting), Renderer.render (normals included) and the frame rate they allow, vs the frame period;
+  (`sum`, every muscle active, a new activation every frame), VertexNormals (the call Renderer.render
+  makes, its "area" weighting), Renderer.render (normals included) and the frame rate they allow, vs
+  the frame period;
 - input-to-rendered-frame latency, p50 and p99, from the moment the simulated serial box (a real pty,
   sim/serial_box.py) writes the bytes of a step change until the render thread hands the first frame
   that includes the step to the outputs, through the real SerialReader, mapping, AU resolver,
   deformer and LiveSession at 60 fps; vs the transport floor (pty os.write -> os.read, no parsing,
   bench/devices.py) and vs the design floor (transport + the wait for the next frame deadline:
   half a period at p50, a whole one at p99 + deform + render);
-- memory over --frames frames (bench/render_leak.py's leak check: RSS growth vs the RSS after 200
-  frames, GL object counts flat).
+- memory over --frames frames (bench/render_leak.py's leak check, 512 px, the live resolution unless
+  --memory-resolution: RSS growth vs the RSS after 200 frames, GL object counts flat).
 Targets (issue 7, a 2-core machine without a GPU): 60 fps at 512x512 for the default face; p99
 latency under one frame period plus 5 ms.
 
@@ -97,6 +98,13 @@ def render_sizes(face, frames: int) -> list[dict]:
 
 
 # --- the per-frame breakdown ---------------------------------------------------------------------
+def frame_normals(renderer, normals):
+    """The VertexNormals call Renderer.render makes each frame: `area_sums` (not normalised, float32)
+    on its own GL path with "area" weighting, else the normalised `__call__`."""
+    fast = getattr(renderer, "_draw", None) is not None and hasattr(normals, "area_sums")
+    return normals.area_sums if fast and normals.weighting == "area" else normals
+
+
 def breakdown(resolution: int | None, size: int, frames: int) -> dict:
     """deform (sum), normals, render (normals included) in ms at `size` for the default face."""
     from fas_control.model import Deformer, load_face
@@ -111,8 +119,9 @@ def breakdown(resolution: int | None, size: int, frames: int) -> dict:
         poses.append((acts, 1.0 + 0.8 * np.sin(0.2 * k)))
     deform_ms = median_ms(lambda i: deformer.deform(*poses[i % len(poses)]), max(frames, 50))
     shapes = [deformer.deform(*p) for p in poses]
-    with Renderer(face, size, size) as renderer:  # the renderer's own normals weighting
-        normals = VertexNormals(face.faces, len(face.vertices), weighting=renderer._normals.weighting)
+    with Renderer(face, size, size) as renderer:
+        weighting = getattr(getattr(renderer, "_normals", None), "weighting", "area")
+        normals = frame_normals(renderer, VertexNormals(face.faces, len(face.vertices), weighting=weighting))
         normals_ms = median_ms(lambda i: normals(shapes[i % len(shapes)]), max(frames, 50))
         render_ms = median_ms(lambda i: renderer.render(shapes[i % len(shapes)]), frames)
     return {"vertices": len(face.vertices), "resolution": resolution, "deform": deform_ms, "normals": normals_ms,
@@ -273,7 +282,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="short runs, for a smoke check")
     parser.add_argument("--frames", type=int, default=None, help="frames of the memory run (default 10000, quick 400)")
-    parser.add_argument("--memory-size", type=int, default=256, help="image size of the memory run (default 256)")
+    parser.add_argument("--memory-size", type=int, default=512, help="image size of the memory run (default 512)")
     parser.add_argument("--memory-resolution", type=int, default=None,
                         help="default-face vertices for the memory run (default: the live resolution)")
     parser.add_argument("--live-resolution", type=int, default=8000, help="the lighter live resolution (default 8000)")

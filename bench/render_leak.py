@@ -1,7 +1,8 @@
 """Render leak check: RSS and GL object counts over many frames of changing vertices (flat = pass).
 
 Also prints our per-frame cost next to plain pyrender's (OffscreenRenderer, static mesh, default
-flags) measured in the same run, as a ratio.
+flags) measured in the same run, as a ratio, and the default per-vertex lighting next to the same
+BRDF per pixel (Renderer(lighting="pixel"), the shading of the earlier lean shader): before/after.
 
     .venv/bin/python bench/render_leak.py [--frames 10000] [--size 512] [--resolution 30000] [--gl egl]
 """
@@ -42,7 +43,8 @@ def time_per_frame(render, frames: int) -> float:
 
 
 def speed(face, size: int, frames: int) -> None:
-    """ms/frame: ours (normals + upload + draw + readback) vs plain pyrender drawing a static mesh."""
+    """ms/frame: ours (normals + upload + draw + readback) vs plain pyrender drawing a static mesh,
+    and our default per-vertex lighting vs per-pixel lighting (same BRDF, same run)."""
     import pyrender
     import trimesh
 
@@ -51,6 +53,8 @@ def speed(face, size: int, frames: int) -> None:
     with Renderer(face, size, size) as ours:
         ours_ms = time_per_frame(lambda k: ours.render(wobble(face, k)), frames)
         info = f"{ours.platform} / {ours.gl_renderer}"
+    with Renderer(face, size, size, lighting="pixel") as per_pixel:
+        pixel_ms = time_per_frame(lambda k: per_pixel.render(wobble(face, k)), frames)
     scene = pyrender.Scene(bg_color=(0.3, 0.3, 0.3, 1.0))
     scene.add(pyrender.Mesh.from_trimesh(trimesh.Trimesh(face.vertices, face.faces, process=False)))
     camera_pose = ours.face_scene.layout.camera_pose
@@ -61,7 +65,9 @@ def speed(face, size: int, frames: int) -> None:
     plain.delete()
     print(f"speed ({info}, {len(face.vertices)} vertices, {size}x{size}, {frames} frames):")
     print(f"  plain pyrender, static mesh : {plain_ms:7.2f} ms/frame ({1000 / plain_ms:5.1f} fps)")
+    print(f"  ours, per-pixel lighting    : {pixel_ms:7.2f} ms/frame ({1000 / pixel_ms:5.1f} fps)")
     print(f"  fas_control.render, moving  : {ours_ms:7.2f} ms/frame ({1000 / ours_ms:5.1f} fps)")
+    print(f"  ratio per-pixel / ours      : {pixel_ms / ours_ms:7.2f}x")
     print(f"  ratio plain / ours          : {plain_ms / ours_ms:7.2f}x")
 
 

@@ -565,6 +565,7 @@ class _RtmidiBackend:
     def __init__(self, api: str, client_name: str = "fas-control"):
         self.api, self.client_name = api, client_name
         self._probe = None
+        self._calls: dict[int, list[int]] = {}  # id(open MidiIn) -> [callbacks run]
 
     def _new_midi_in(self, name: str):
         import rtmidi
@@ -593,23 +594,52 @@ class _RtmidiBackend:
             if name not in ports:
                 raise OSError(f"MIDI port {name!r} is gone")
 
+            calls = [0, False]  # [callbacks run, closing]
+
             def on_message(event, _data, monotonic_ns=time.monotonic_ns):
-                callback(event[0], monotonic_ns())
+                t_ns = monotonic_ns()
+                calls[0] += 1
+                if not calls[1]:
+                    callback(event[0], t_ns)
 
             midi_in.ignore_types(sysex=False, timing=True, active_sense=True)
             midi_in.open_port(ports.index(name), "in")
             midi_in.set_callback(on_message)
+            self._calls[id(midi_in)] = calls
         except BaseException:
             midi_in.delete()
             raise
         return midi_in
 
     def close(self, handle) -> None:
+        """Close a port without cancelling the MIDI thread inside Python.
+
+        jack_client_close cancels the client's process thread; if that thread is waiting for the GIL
+        in our callback, it dies holding the GIL's mutex and the whole process hangs. So: mute the
+        callback, unregister the port (no more input), let any call in flight finish (the GIL is
+        released while we sleep), and only then cancel the callback and close the client.
+        """
+        calls = self._calls.pop(id(handle), None)
         try:
-            handle.cancel_callback()
+            if calls is not None:
+                calls[1] = True
+                self._settle(calls)
             handle.close_port()
+            if calls is not None:
+                self._settle(calls)
+            handle.cancel_callback()
         finally:
             handle.delete()
+
+    @staticmethod
+    def _settle(calls, rounds: int = 3, limit: int = 50) -> None:
+        """Sleep in 10 ms steps until no callback has run for `rounds` steps (at most `limit` steps)."""
+        quiet, seen = 0, calls[0]
+        for _ in range(limit):
+            time.sleep(0.01)
+            quiet, seen = (quiet + 1 if calls[0] == seen else 0), calls[0]
+            if quiet >= rounds:
+                return
 
     def discard(self) -> None:
         if self._probe is not None:

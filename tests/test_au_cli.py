@@ -94,6 +94,15 @@ def test_au_commands_reject_bad_input_and_write_nothing(lib_path, toy_face, caps
     assert lib_path.read_bytes() == before and sorted(p.name for p in lib_path.parent.iterdir()) == ["toy.toml"]
 
 
+def test_au_record_into_a_new_library_needs_the_face(tmp_path, toy_face, capsys):
+    path = tmp_path / "new.toml"
+    assert main(["au", "record", "12", "zyg_left=1", "--library", str(path)]) == 2
+    assert "new library: give --face SPEC" in capsys.readouterr().err and not path.exists()
+    assert main(["au", "record", "12", "zyg_left=1", "--face", "toy", "--library", str(path)]) == 0
+    library = load_library(path)
+    assert library.rig == "toy" and library.aus[12].muscles == {"zyg_left": 1.0}
+
+
 def test_au_delete(lib_path, capsys):
     assert main(["au", "delete", "26", "--library", str(lib_path)]) == 0
     assert sorted(load_library(lib_path).aus) == [12]

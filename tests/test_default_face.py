@@ -159,6 +159,11 @@ def test_too_small_resolution_is_a_user_error():
         make_default_face(10)
 
 
+def test_absurd_resolution_is_a_user_error_not_an_out_of_memory_kill():
+    with pytest.raises(FasError, match="above the maximum"):
+        make_default_face(100_000_000)
+
+
 # ---------------------------------------------------------------- the rig
 
 EXPECTED_MUSCLES = {

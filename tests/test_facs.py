@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fas_control.errors import ConfigError, FasError
+from fas_control.errors import ConfigError, ConfigErrors, FasError
 from fas_control.facs import (AUEntry, AULibrary, ExpressionError, MissingAUWarning, Resolver, delete_au,
                               dumps_library, format_expression, from_openface, intensity, load_emotions,
                               load_library, parse_expression, record_au, resolve, save_library, set_au)
@@ -78,6 +78,13 @@ def test_load_library_rejects_with_file_line_field(lib_path, old, new, line, fie
         load_library(lib_path, MUSCLES)
     assert info.value.line == line and info.value.field == field
     assert str(info.value).startswith(f"{lib_path}:{line}: {field}: ")
+
+
+def test_load_library_reports_every_problem_at_once(lib_path):
+    lib_path.write_text(LIBRARY_TEXT.replace("zyg_left = 1.5", "zyg_left = 2.5").replace("jaw = 3.0", "jaw = 4.5"))
+    with pytest.raises(ConfigErrors) as info:
+        load_library(lib_path, MUSCLES)
+    assert [(e.line, e.field) for e in info.value.errors] == [(9, "au.12.muscles.zyg_left"), (18, "au.26.jaw")]
 
 
 def test_load_library_reports_toml_syntax_line(lib_path):
@@ -182,6 +189,14 @@ def test_load_emotions_rejects_bad_expression_with_line(tmp_path):
     with pytest.raises(ConfigError) as info:
         load_emotions(path)
     assert info.value.line == 3 and info.value.field == "emotion.odd"
+
+
+def test_load_emotions_reports_every_bad_preset(tmp_path):
+    path = tmp_path / "e.toml"
+    path.write_text('[emotion]\nodd = "6++12"\nhappy = "6+12"\nworse = "12Z"\n')
+    with pytest.raises(ConfigErrors) as info:
+        load_emotions(path)
+    assert [(e.line, e.field) for e in info.value.errors] == [(2, "emotion.odd"), (4, "emotion.worse")]
 
 
 # --- resolution ----------------------------------------------------------------------------------

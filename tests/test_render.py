@@ -110,6 +110,7 @@ def test_vertex_updates_reach_the_gpu(renderer, face):
     again = renderer.render(face.vertices)
     assert np.abs(first.astype(int) - second).mean() > 1.0
     np.testing.assert_array_equal(first, again)
+    assert not np.shares_memory(first, again)  # every frame is a new array the caller may keep
 
 
 def test_render_rejects_wrong_vertices(renderer, face):
@@ -149,7 +150,8 @@ def test_no_gl_objects_or_memory_leak_over_300_frames(renderer, face):
     growth = rss_bytes() - rss_before
     after = renderer.gl_object_counts()
     assert after == before
-    assert before["cached_programs"] == before["programs"] == 2  # skin; vertex-coloured eyes + mouth
+    # the skin's program only: eyes and mouth are drawn once into a backdrop, their objects freed
+    assert before["cached_programs"] == before["programs"] == 1
     assert growth < 8 * 2**20, f"RSS grew by {growth / 2**20:.1f} MiB over 280 frames"
 
 
@@ -249,6 +251,45 @@ def test_lean_shader_matches_pyrender_pbr(face):
     with Renderer(face, SIZE, SIZE, lean_shader=True) as lean:
         image = lean.render()
     assert np.abs(reference.astype(int) - image).mean() < 1.0
+
+
+def test_lean_path_matches_pyrender_pbr_on_the_default_face(default_face):
+    """Our GL path (per-vertex or per-pixel BRDF, backdrop for the static parts) against pyrender's
+    shaders, on the real face: lips, eyes and mouth bag included."""
+    from fas_control.render import Renderer
+
+    size = 192
+    with Renderer(default_face, size, size, lean_shader=False) as full:
+        reference = full.render()
+    for lighting in ("vertex", "pixel"):
+        with Renderer(default_face, size, size, lighting=lighting) as lean:
+            image = lean.render()
+        assert np.abs(reference.astype(int) - image).mean() < 1.0, lighting
+
+
+def test_per_vertex_lighting_lights_the_face(default_face):
+    """The default shading still lights the face: not blank, luminance varying, highlights and
+    shadows, and close to per-pixel lighting of the same BRDF."""
+    from fas_control.render import Renderer
+
+    size = 192
+    with Renderer(default_face, size, size, lighting="vertex") as vertex:
+        image = vertex.render()
+        assert vertex.lighting == "vertex"
+    with Renderer(default_face, size, size, lighting="pixel") as pixel:
+        reference = pixel.render()
+    mask = background_mask(image)
+    assert 0.2 < mask.mean() < 0.9
+    lum = luminance(image)[mask]
+    assert lum.std() > 8 and lum.max() - lum.min() > 60
+    assert np.abs(reference.astype(int) - image).mean() < 0.5
+
+
+def test_unknown_lighting_is_refused(face):
+    from fas_control.render import Renderer
+
+    with pytest.raises(ValueError, match="lighting"):
+        Renderer(face, 32, 32, lighting="flat")
 
 
 def test_osmesa_and_egl_give_the_same_picture(tmp_path, renderer):
@@ -363,6 +404,21 @@ def test_area_weighted_normals_sum_cross_products():
     np.add.at(expected, mesh.faces.ravel(), np.repeat(cross, 3, axis=0))
     expected /= np.linalg.norm(expected, axis=1, keepdims=True)
     np.testing.assert_allclose(VertexNormals(mesh.faces, len(vertices), "area")(vertices), expected, atol=1e-12)
+
+
+def test_area_sums_point_along_area_weighted_normals():
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    rng = np.random.default_rng(2)
+    vertices = np.asarray(mesh.vertices) * [1.0, 0.6, 1.4] + rng.normal(0, 0.03, mesh.vertices.shape)
+    normals = VertexNormals(mesh.faces, len(vertices), "area")
+    sums = normals.area_sums(vertices)
+    assert sums.dtype == np.float32 and sums.shape == vertices.shape
+    np.testing.assert_allclose(sums / np.linalg.norm(sums, axis=1, keepdims=True), normals(vertices), atol=1e-5)
+    moved = vertices * [1.2, 1.0, 0.8]  # the preallocated buffers are refilled on every call
+    again = normals.area_sums(moved)
+    np.testing.assert_allclose(again / np.linalg.norm(again, axis=1, keepdims=True), normals(moved), atol=1e-5)
+    with pytest.raises(ValueError, match="shape"):
+        normals.area_sums(vertices[:-1])
 
 
 def test_corner_angles_of_known_triangles():

@@ -63,6 +63,8 @@ def parse_assignments(values: list[str]) -> tuple[dict[str, float], float | None
 def _muscle_names(args, library_rig: str | None) -> list[str]:
     spec = args.face or (library_rig if library_rig == "default" else None)
     if spec is None:
+        if library_rig is None:
+            raise FasError("new library: give --face SPEC (its rig's muscle names are checked and stored)")
         raise FasError(f"library rig '{library_rig}': give --face SPEC so muscle names can be checked")
     _face, _rig, deformer = load_deformer(spec)
     return list(deformer.muscle_names)

@@ -6,7 +6,7 @@ import tomllib
 import warnings
 from pathlib import Path
 
-from ..errors import ConfigError, FasError
+from ..errors import ConfigError, ConfigErrors, FasError
 from .expression import parse_expression, split_key
 from .library import AULibrary, _line_finder
 
@@ -40,15 +40,16 @@ def load_emotions(path, library: AULibrary | None = None) -> Emotions:
     table = data.get("emotion")
     if not isinstance(table, dict) or not table:
         raise ConfigError(path, line_of("emotion"), "emotion", "expected a table [emotion] of name = \"6+12\"")
-    presets, missing = {}, {}
+    presets, missing, errors = {}, {}, []
     for name, expression in table.items():
         if isinstance(expression, dict) and "aus" in expression:
             expression = expression["aus"]
         try:
             aus = parse_expression(expression)
-        except FasError as exc:
-            raise ConfigError(path, line_of("emotion", name) or line_of(f"emotion.{name}"),
-                              f"emotion.{name}", str(exc)) from None
+        except FasError as exc:   # collected: every bad preset is reported at once
+            errors.append(ConfigError(path, line_of("emotion", name) or line_of(f"emotion.{name}"),
+                                      f"emotion.{name}", str(exc)))
+            continue
         if library is not None:
             lacking = [k for k in aus if split_key(k)[1] not in library.aus]
             if lacking:
@@ -59,4 +60,8 @@ def load_emotions(path, library: AULibrary | None = None) -> Emotions:
                 missing[name] = lacking
                 aus = {k: v for k, v in aus.items() if k not in lacking}
         presets[name] = aus
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise ConfigErrors(errors)
     return Emotions(presets, missing, path)

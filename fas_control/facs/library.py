@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
 
-from ..errors import ConfigError, FasError
+from ..errors import ConfigError, ConfigErrors, FasError
 
 AU_MIN, AU_MAX = 1, 64
 MUSCLE_MIN, MUSCLE_MAX = 0.0, 2.0
@@ -124,7 +124,7 @@ def _line_finder(text: str):
 
 
 def load_library(path, muscle_names: Iterable[str] | None = None) -> AULibrary:
-    """Read and validate an AU library file; ConfigError (file:line: field: message) on any problem."""
+    """Read and validate an AU library file; ConfigError (file:line: field: message), ConfigErrors for several."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -150,30 +150,41 @@ def parse_library(text: str, path, muscle_names: Iterable[str] | None = None) ->
         raise ConfigError(path, line_of(None, "au"), "au", "must be a table of AU numbers")
     muscle_names = list(muscle_names) if muscle_names is not None else None
     aus: dict[int, AUEntry] = {}
+    errors: list[ConfigError] = []   # every problem in the file, reported at once
     for key, body in table.items():
         where = f"au.{key}"
         if not re.fullmatch(r"\d+", key) or not AU_MIN <= int(key) <= AU_MAX:
-            raise ConfigError(path, line_of(where), where, f"AU number must be {AU_MIN}..{AU_MAX}")
+            errors.append(ConfigError(path, line_of(where), where, f"AU number must be {AU_MIN}..{AU_MAX}"))
+            continue
         if not isinstance(body, dict):
-            raise ConfigError(path, line_of(None, key), where, "must be a table")
+            errors.append(ConfigError(path, line_of(None, key), where, "must be a table"))
+            continue
         unknown = set(body) - {"name", "muscles", "jaw", "unilateral"}
         if unknown:
             k = sorted(unknown)[0]
-            raise ConfigError(path, line_of(where, k), f"{where}.{k}", "unknown field (known: name, muscles, jaw, unilateral)")
+            errors.append(ConfigError(path, line_of(where, k), f"{where}.{k}",
+                                      "unknown field (known: name, muscles, jaw, unilateral)"))
+            continue
         muscles = body.get("muscles", {})
         if not isinstance(muscles, dict):
-            raise ConfigError(path, line_of(where, "muscles"), f"{where}.muscles", "must be a table muscle = value")
+            errors.append(ConfigError(path, line_of(where, "muscles"), f"{where}.muscles", "must be a table muscle = value"))
+            continue
         entry = AUEntry(int(key), body.get("name", default_au_name(int(key))),
                         {str(m): v for m, v in muscles.items()}, body.get("jaw", 0.0), body.get("unilateral"))
         problems = validate_entry(entry, muscle_names)
-        if problems:
-            fld, message = problems[0]
+        for fld, message in problems:
             sub = fld.split(".", 1)[-1]
             line = line_of(where, sub) or line_of(f"{where}.muscles", sub) or line_of(where)
-            raise ConfigError(path, line, f"{where}.{fld}", message)
+            errors.append(ConfigError(path, line, f"{where}.{fld}", message))
+        if problems:
+            continue
         aus[entry.number] = AUEntry(entry.number, entry.name,
                                     {m: float(v) for m, v in entry.muscles.items()}, float(entry.jaw),
                                     entry.unilateral)
+    if len(errors) == 1:
+        raise errors[0]
+    if errors:
+        raise ConfigErrors(sorted(errors, key=lambda e: e.line or 0))
     return AULibrary(rig=rig, aus=dict(sorted(aus.items())), path=path,
                      description=str(data.get("description", "")))
 

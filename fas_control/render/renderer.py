@@ -14,135 +14,23 @@ import numpy as np
 
 from ..errors import FasError
 from .gl import PACKAGES, choose_platform
+from .fast import FaceDraw
 from .normals import VertexNormals
-from .scene import LIGHTS, build_scene
+from .scene import build_scene
 
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
 
-# A lean vertex shader: pyrender's mesh.vert inverts a 4x4 matrix per vertex for the normal
-# matrix; our poses are rigid, so the model matrix itself rotates the normals.
-LEAN_MESH_VERT = """
-layout(location = 0) in vec3 position;
-#ifdef NORMAL_LOC
-layout(location = NORMAL_LOC) in vec3 normal;
-#endif
-#ifdef COLOR_0_LOC
-layout(location = COLOR_0_LOC) in vec4 color_0;
-#endif
-layout(location = INST_M_LOC) in mat4 inst_m;
-uniform mat4 M;
-uniform mat4 V;
-uniform mat4 P;
-out vec3 frag_position;
-#ifdef NORMAL_LOC
-out vec3 frag_normal;
-#endif
-#ifdef COLOR_0_LOC
-out vec4 color_multiplier;
-#endif
-
-void main()
-{
-    mat4 model = M * inst_m;
-    vec4 world = model * vec4(position, 1.0);
-    frag_position = world.xyz;
-    gl_Position = P * (V * world);
-#ifdef NORMAL_LOC
-    frag_normal = mat3(model) * normal;
-#endif
-#ifdef COLOR_0_LOC
-    color_multiplier = color_0;
-#endif
-}
-"""
-
-# A lean metallic-roughness fragment shader with pyrender's uniform names (GGX + Smith + Schlick,
-# directional lights only, loop unrolled at compile time). pyrender's mesh.frag also loops over
-# point and spot lights with dynamic indexing, which costs ~4x more per pixel on llvmpipe.
-LEAN_MESH_FRAG = """
-in vec3 frag_position;
-#ifdef NORMAL_LOC
-in vec3 frag_normal;
-#endif
-#ifdef COLOR_0_LOC
-in vec4 color_multiplier;
-#endif
-struct DirectionalLight { vec3 direction; vec3 color; float intensity; };
-struct Material {
-    vec3 emissive_factor; vec4 base_color_factor; float metallic_factor; float roughness_factor;
-};
-uniform Material material;
-uniform DirectionalLight directional_lights[MAX_DIRECTIONAL_LIGHTS];
-uniform vec3 cam_pos;
-uniform vec3 ambient_light;
-out vec4 frag_color;
-const float PI = 3.141592653589793;
-
-void main()
-{
-    vec4 base = material.base_color_factor;
-#ifdef COLOR_0_LOC
-    base *= color_multiplier;
-#endif
-    float roughness = clamp(material.roughness_factor, 0.04, 1.0);
-    float metallic = clamp(material.metallic_factor, 0.0, 1.0);
-    float a2 = roughness * roughness * roughness * roughness;
-    float k = (roughness + 1.0) * (roughness + 1.0) / 8.0;
-    vec3 c_diff = base.rgb * 0.96 * (1.0 - metallic);
-    vec3 f0 = mix(vec3(0.04), base.rgb, metallic);
-#ifdef NORMAL_LOC
-    vec3 n = normalize(frag_normal);
-#else
-    vec3 n = normalize(cross(dFdx(frag_position), dFdy(frag_position)));
-#endif
-    vec3 v = normalize(cam_pos - frag_position);
-    float nv = clamp(abs(dot(n, v)), 0.001, 1.0);
-    float g_view = nv / (nv * (1.0 - k) + k);
-    vec3 color = base.rgb * ambient_light + material.emissive_factor;
-    for (int i = 0; i < MAX_DIRECTIONAL_LIGHTS; i++) {
-        vec3 l = -directional_lights[i].direction;
-        vec3 h = normalize(l + v);
-        float nl = clamp(dot(n, l), 0.001, 1.0);
-        float nh = clamp(dot(n, h), 0.0, 1.0);
-        float vh = clamp(dot(v, h), 0.0, 1.0);
-        float m = 1.0 - vh;
-        float m2 = m * m;
-        vec3 fresnel = f0 + (1.0 - f0) * (m2 * m2 * m);  // pow(m, 5) without exp/log
-        float d = nh * nh * (a2 - 1.0) + 1.0;
-        float distribution = a2 / (PI * d * d);
-        float g = g_view * nl / (nl * (1.0 - k) + k);
-        vec3 brdf = (1.0 - fresnel) * c_diff / PI + fresnel * g * distribution / (4.0 * nl * nv + 0.001);
-        color += nl * directional_lights[i].intensity * directional_lights[i].color * brdf;
-    }
-    frag_color = clamp(vec4(pow(color, vec3(1.0 / 2.2)), base.a), 0.0, 1.0);
-}
-"""
-
-
 @lru_cache(maxsize=1)
 def _gl_renderer_class():
-    """pyrender.Renderer subclass: stable program cache, optional MSAA, colour-only readback."""
+    """pyrender.Renderer subclass (the lean_shader=False reference path): stable program cache,
+    optional MSAA, colour-only readback."""
     import pyrender
     from OpenGL import GL
     from pyrender.shader_program import ShaderProgram, ShaderProgramCache
 
-    class LeanShaderProgram(ShaderProgram):
-        """LEAN_MESH_VERT and LEAN_MESH_FRAG in place of pyrender's mesh.vert and mesh.frag."""
-
-        sources = {"mesh.vert": LEAN_MESH_VERT, "mesh.frag": LEAN_MESH_FRAG}
-
-        def _load(self, shader_filename):
-            source = self.sources.get(os.path.basename(shader_filename))
-            if source is None:
-                return super()._load(shader_filename)
-            defines = "".join(f"#define {name} {value}\n" for name, value in self.defines.items())
-            return "#version 330 core\n" + defines + source
-
     class StableProgramCache(ShaderProgramCache):
         """Program cache keyed by shaders and defines only (pyrender's key embeds a context
         object that is new on every call under OSMesa, which compiles a program per frame)."""
-
-        lean = True
 
         def get_program(self, vertex_shader, fragment_shader, geometry_shader=None, defines=None):
             defines = dict(defines or {})
@@ -151,22 +39,18 @@ def _gl_renderer_class():
             program = self._program_cache.get(key)
             if program is None:
                 paths = [os.path.join(self.shader_dir, f) if f else None for f in files]
-                lean = (self.lean and fragment_shader == "mesh.frag" and "USE_METALLIC_MATERIAL" in defines
-                        and not any(name.startswith("HAS_") or name.endswith("_SHADOWS") for name in defines))
-                program_class = LeanShaderProgram if lean else ShaderProgram
-                program = program_class(paths[0], paths[1], geometry_shader=paths[2], defines=defines)
+                program = ShaderProgram(paths[0], paths[1], geometry_shader=paths[2], defines=defines)
                 self._program_cache[key] = program
             return program
 
     class FaceGLRenderer(pyrender.Renderer):
         """pyrender's renderer with the leaks and the per-frame waste taken out."""
 
-        def __init__(self, width, height, samples, lean_shader=True, max_directional_lights=4):
+        def __init__(self, width, height, samples):
             super().__init__(width, height)
             self._program_cache = StableProgramCache()
-            self._program_cache.lean = lean_shader
             self.samples = int(samples)
-            self._max_lights = (max_directional_lights, 1, 1) if lean_shader else None
+            self._max_lights = None
             self.color = np.empty((height, width, 4), dtype=np.uint8)  # RGBA reads skip a format conversion
 
         draw_order = None  # mesh nodes front to back (skin first), so early-z skips hidden parts
@@ -280,28 +164,32 @@ class Renderer:
     """Renders a face's vertex arrays to RGB images; one thread creates, uses and closes it.
 
     `Renderer(face, width=512, height=512, platform=None, samples=None)`; `platform` is "egl",
-    "osmesa" or None (auto, see gl.choose_platform); `samples` is the MSAA count for EGL
-    (default 0 on a software renderer, 4 on a GPU); `lean_shader=False` uses pyrender's full
-    PBR shaders (same look, slower on llvmpipe); `normals` is the VertexNormals weighting
-    ("area", the fastest, or "angle" as trimesh); `parts=False` leaves out eyeballs and mouth bag.
+    "osmesa" or None (auto, see gl.choose_platform); `samples` is the MSAA count
+    (default 0 on a software renderer, 4 on a GPU); `lean_shader=True` draws with our own GL path
+    (fast.FaceDraw: the metallic-roughness look of pyrender's shaders, two draw calls a frame),
+    `lean_shader=False` through pyrender's full PBR shaders (the reference; slower on llvmpipe);
+    `lighting` ("vertex", the default, or "pixel") is where the lean path evaluates the BRDF:
+    per vertex is ~2x faster on llvmpipe and looks the same while triangles cover a few pixels
+    (the default face at up to 1024 px); `normals` is the VertexNormals weighting ("area", the
+    fastest, or "angle" as trimesh); `parts=False` leaves out eyeballs and mouth bag.
     """
 
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
                  samples: int | None = None, lean_shader: bool = True, normals: str = "area",
-                 parts: bool = True):
+                 parts: bool = True, lighting: str = "vertex"):
         self.face, self.width, self.height = face, int(width), int(height)
         self.platform = choose_platform(platform)
         self._owner = threading.get_ident()
         self._context = _open_context(self.platform, self.width, self.height)
         try:
-            self._setup(face, samples, lean_shader, normals, parts)
+            self._setup(face, samples, lean_shader, normals, parts, lighting)
         except BaseException:
             self._context.delete_context()
             raise
         self.frames_rendered = 0
         self._closed = False
 
-    def _setup(self, face, samples, lean_shader, normals, parts) -> None:
+    def _setup(self, face, samples, lean_shader, normals, parts, lighting) -> None:
         """Build the scene and upload it into the (current) new context."""
         from OpenGL import GL
         from pyrender.constants import RenderFlags
@@ -310,13 +198,19 @@ class Renderer:
         self.gl_renderer = GL.glGetString(GL.GL_RENDERER).decode(errors="replace")
         software = any(name in self.gl_renderer.lower() for name in SOFTWARE_RENDERERS)
         self.samples = (0 if software else 4) if samples is None else int(samples)
-        self._into_osmesa_buffer = self.platform == "osmesa"
-        self._flags = RenderFlags.NONE if self._into_osmesa_buffer else RenderFlags.OFFSCREEN
-        self._gl = _gl_renderer_class()(self.width, self.height, 0 if self._into_osmesa_buffer else self.samples,
-                                        lean_shader=lean_shader, max_directional_lights=len(LIGHTS))
+        self._n_vertices = len(face.vertices)
         self._normals = VertexNormals(face.faces, len(face.vertices), weighting=normals)
         self.face_scene = build_scene(face, self.width, self.height, normals=self._normals(face.vertices),
                                       parts=parts)
+        self.lighting = lighting
+        if lean_shader:
+            self._gl = None
+            self._draw = FaceDraw(GL, self.face_scene, self.width, self.height, self.samples, lighting)
+            return
+        self._draw = None
+        self._into_osmesa_buffer = self.platform == "osmesa"
+        self._flags = RenderFlags.NONE if self._into_osmesa_buffer else RenderFlags.OFFSCREEN
+        self._gl = _gl_renderer_class()(self.width, self.height, 0 if self._into_osmesa_buffer else self.samples)
         nodes = self.face_scene.scene.mesh_nodes
         self._gl.draw_order = sorted(nodes, key=lambda node: node.mesh.name != "skin")
         self._gl.behind = frozenset(id(p) for node in nodes if node.mesh.name != "skin" for p in node.mesh.primitives)
@@ -348,11 +242,17 @@ class Renderer:
         """RGB image uint8 (height, width, 3) of the face with `vertices` (N, 3); None = rest pose."""
         self._check_thread()
         vertices = self.face.vertices if vertices is None else np.asarray(vertices, dtype=np.float64)
-        if vertices.shape != (len(self._interleaved), 3):
-            raise ValueError(f"vertices must have shape {(len(self._interleaved), 3)}, not {vertices.shape}")
+        if vertices.shape != (self._n_vertices, 3):
+            raise ValueError(f"vertices must have shape {(self._n_vertices, 3)}, not {vertices.shape}")
         if not np.isfinite(vertices).all():
             raise ValueError("vertices contain NaN or infinity")
         self._context.make_current()
+        if self._draw is not None:
+            area = self._normals.weighting == "area"
+            self._draw.upload_skin(vertices, self._normals.area_sums(vertices) if area else self._normals(vertices))
+            image = self._draw.draw()
+            self.frames_rendered += 1
+            return image
         self._upload(vertices)
         color = self._gl.render(self.face_scene.scene, self._flags)
         if self._into_osmesa_buffer:
@@ -373,7 +273,8 @@ class Renderer:
             "programs": sum(bool(GL.glIsProgram(n)) for n in names),
             "buffers": sum(bool(GL.glIsBuffer(n)) for n in names),
             "vertex_arrays": sum(bool(GL.glIsVertexArray(n)) for n in names),
-            "cached_programs": len(self._gl._program_cache._program_cache),
+            "cached_programs": len(self._draw.programs if self._draw is not None
+                                   else self._gl._program_cache._program_cache),
         }
 
     def close(self) -> None:
@@ -383,7 +284,10 @@ class Renderer:
         self._check_thread()
         self._closed = True
         self._context.make_current()
-        self._gl.delete()
+        if self._draw is not None:
+            self._draw.delete()
+        else:
+            self._gl.delete()
         self._context.delete_context()
 
     def __enter__(self) -> "Renderer":

@@ -20,6 +20,7 @@ from ..face import Face
 
 DEFAULT_RESOLUTION = 30_000
 MIN_RESOLUTION = 200
+MAX_RESOLUTION = 2_000_000  # about 1 GB to build and deform; far beyond that a typo would exhaust memory
 
 # Parameter rectangle (face units; the front of the face is about 10 wide and 13 tall).
 U_HALF = 6.6
@@ -404,6 +405,8 @@ def make_default_face(resolution: int | None = None) -> Face:
     resolution = DEFAULT_RESOLUTION if resolution is None else int(resolution)
     if resolution < MIN_RESOLUTION:
         raise FasError(f"default face: resolution {resolution} is below the minimum {MIN_RESOLUTION}")
+    if resolution > MAX_RESOLUTION:
+        raise FasError(f"default face: resolution {resolution} is above the maximum {MAX_RESOLUTION:,}")
     params, quads = _build_grid(_spacing_for(resolution))
     vertices = surface_point(params[:, 0], params[:, 1])
     faces = _triangulate(vertices, quads)

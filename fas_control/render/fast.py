@@ -1,0 +1,353 @@
+"""The renderer's own GL path: the face scene drawn with one draw call a frame, no pyrender per frame.
+
+Why (llvmpipe, 2 cores, 30k vertices at 512x512): the skin's triangles cover ~2 pixels each, so
+per-pixel lighting shades whole 4x4 blocks per tiny triangle; lighting per vertex (the same
+metallic-roughness maths, then interpolating the colour) costs ~1.5 ms in the vertex stage and
+takes the fragment stage from ~25 ms to ~1 ms, with no visible difference at that triangle size.
+Everything that never changes (camera, lights, materials, static parts) goes once into the skin
+program's uniforms, static buffers and a backdrop image of the static parts; a frame is one
+glBufferSubData (positions + normals), a blit of the backdrop, one draw and one glReadPixels
+(GL_RGB, rows already top-down) into the returned array.
+
+Create, use and delete a `FaceDraw` with its GL context current, on one thread.
+"""
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+
+LIGHTING = ("vertex", "pixel")
+
+# The metallic-roughness BRDF of the earlier lean fragment shader (GGX + Smith + Schlick,
+# directional lights, pyrender's conventions), as a function either stage can call.
+_SHADE = """
+uniform vec3 light_direction[N_LIGHTS];  // the way each light travels, unit
+uniform vec3 light_radiance[N_LIGHTS];   // colour * intensity
+uniform vec3 cam_pos;
+uniform vec3 ambient_light;
+uniform vec4 base_color_factor;
+uniform float metallic_factor;
+uniform float roughness_factor;
+const float PI = 3.141592653589793;
+
+vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier)
+{
+    vec4 base = base_color_factor * color_multiplier;
+    float roughness = clamp(roughness_factor, 0.04, 1.0);
+    float metallic = clamp(metallic_factor, 0.0, 1.0);
+    float a2 = roughness * roughness * roughness * roughness;
+    float k = (roughness + 1.0) * (roughness + 1.0) / 8.0;
+    vec3 c_diff = base.rgb * 0.96 * (1.0 - metallic);
+    vec3 f0 = mix(vec3(0.04), base.rgb, metallic);
+    vec3 n = normal * inversesqrt(max(dot(normal, normal), 1e-30));  // area sums: not unit
+    vec3 v = normalize(cam_pos - position);
+    float nv = clamp(abs(dot(n, v)), 0.001, 1.0);
+    float g_view = nv / (nv * (1.0 - k) + k);
+    vec3 color = base.rgb * ambient_light;
+    for (int i = 0; i < N_LIGHTS; i++) {
+        vec3 l = -light_direction[i];
+        vec3 h = normalize(l + v);
+        float nl = clamp(dot(n, l), 0.001, 1.0);
+        float nh = clamp(dot(n, h), 0.0, 1.0);
+        float vh = clamp(dot(v, h), 0.0, 1.0);
+        float m = 1.0 - vh;
+        float m2 = m * m;
+        vec3 fresnel = f0 + (1.0 - f0) * (m2 * m2 * m);  // pow(m, 5) without exp/log
+        float d = nh * nh * (a2 - 1.0) + 1.0;
+        float distribution = a2 / (PI * d * d);
+        float g = g_view * nl / (nl * (1.0 - k) + k);
+        vec3 brdf = (1.0 - fresnel) * c_diff / PI + fresnel * g * distribution / (4.0 * nl * nv + 0.001);
+        color += nl * light_radiance[i] * brdf;
+    }
+    return clamp(pow(color, vec3(1.0 / 2.2)), 0.0, 1.0);
+}
+"""
+
+VERTEX_SHADER = """
+layout(location = 0) in vec3 position;  // world space: every mesh of the face scene sits at identity
+layout(location = 1) in vec3 normal;
+layout(location = 2) in vec4 color_0;
+uniform mat4 PV;
+#ifdef PER_VERTEX
+out vec3 frag_rgb;
+#else
+out vec3 frag_position;
+out vec3 frag_normal;
+out vec4 frag_multiplier;
+#endif
+
+void main()
+{
+    gl_Position = PV * vec4(position, 1.0);
+#ifdef PER_VERTEX
+    frag_rgb = shade(position, normal, color_0);
+#else
+    frag_position = position;
+    frag_normal = normal;
+    frag_multiplier = color_0;
+#endif
+}
+"""
+
+FRAGMENT_SHADER = """
+out vec4 frag_color;
+#ifdef PER_VERTEX
+in vec3 frag_rgb;
+void main() { frag_color = vec4(frag_rgb, 1.0); }
+#else
+in vec3 frag_position;
+in vec3 frag_normal;
+in vec4 frag_multiplier;
+void main() { frag_color = vec4(shade(frag_position, frag_normal, frag_multiplier), 1.0); }
+#endif
+"""
+
+
+def shader_sources(lighting: str, n_lights: int) -> tuple[str, str]:
+    """(vertex, fragment) GLSL 330 sources; the BRDF goes into the stage that lights."""
+    if lighting not in LIGHTING:
+        raise ValueError(f"lighting must be one of {', '.join(LIGHTING)}, not {lighting!r}")
+    head = f"#version 330 core\n#define N_LIGHTS {max(1, int(n_lights))}\n"
+    if lighting == "vertex":
+        head += "#define PER_VERTEX 1\n"
+        return head + _SHADE + VERTEX_SHADER, head + FRAGMENT_SHADER
+    return head + VERTEX_SHADER, head + _SHADE + FRAGMENT_SHADER
+
+
+def cache_friendly_order(faces: np.ndarray) -> np.ndarray:
+    """Triangle order by smallest vertex index (stable): neighbours reuse llvmpipe's vertex cache
+    and bin into the same tiles; ~5% off the draw on the default face, the picture unchanged."""
+    faces = np.asarray(faces)
+    return np.argsort(faces.min(axis=1), kind="stable")
+
+
+class _Mesh:
+    """VAO + position/normal VBO (dynamic or static) + colour VBO + index buffer of one mesh."""
+
+    def __init__(self, GL, vertices, normals, colors, faces, dynamic: bool):
+        self.n_vertices, self.count = len(vertices), int(np.asarray(faces).size)
+        self.has_colors = colors is not None
+        self.vao = GL.glGenVertexArrays(1)
+        self.buffers = list(GL.glGenBuffers(3 if self.has_colors else 2))
+        GL.glBindVertexArray(self.vao)
+        # positions then normals in one buffer (not interleaved): one glBufferSubData of a
+        # contiguous (2N, 3) float32 array per frame
+        self.data = np.empty((2 * self.n_vertices, 3), np.float32)
+        self.data[:self.n_vertices] = vertices
+        self.data[self.n_vertices:] = normals
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, self.buffers[0])
+        GL.glBufferData(GL.GL_ARRAY_BUFFER, self.data.nbytes, self.data,
+                        GL.GL_DYNAMIC_DRAW if dynamic else GL.GL_STATIC_DRAW)
+        GL.glEnableVertexAttribArray(0)
+        GL.glVertexAttribPointer(0, 3, GL.GL_FLOAT, GL.GL_FALSE, 12, ctypes.c_void_p(0))
+        GL.glEnableVertexAttribArray(1)
+        GL.glVertexAttribPointer(1, 3, GL.GL_FLOAT, GL.GL_FALSE, 12, ctypes.c_void_p(12 * self.n_vertices))
+        if self.has_colors:
+            rgba = np.ascontiguousarray(colors, dtype=np.float32)
+            GL.glBindBuffer(GL.GL_ARRAY_BUFFER, self.buffers[2])
+            GL.glBufferData(GL.GL_ARRAY_BUFFER, rgba.nbytes, rgba, GL.GL_STATIC_DRAW)
+            GL.glEnableVertexAttribArray(2)
+            GL.glVertexAttribPointer(2, 4, GL.GL_FLOAT, GL.GL_FALSE, 16, ctypes.c_void_p(0))
+        indices = np.ascontiguousarray(np.asarray(faces)[cache_friendly_order(faces)], dtype=np.uint32)
+        GL.glBindBuffer(GL.GL_ELEMENT_ARRAY_BUFFER, self.buffers[1])
+        GL.glBufferData(GL.GL_ELEMENT_ARRAY_BUFFER, indices.nbytes, indices, GL.GL_STATIC_DRAW)
+        GL.glBindVertexArray(0)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+
+    def upload(self, GL, vertices, normals) -> None:
+        """Overwrite positions and normals in place with one glBufferSubData."""
+        self.data[:self.n_vertices] = vertices
+        self.data[self.n_vertices:] = normals
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, self.buffers[0])
+        GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, self.data.nbytes, self.data)
+        GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
+
+    def draw(self, GL) -> None:
+        GL.glBindVertexArray(self.vao)
+        if not self.has_colors:
+            GL.glVertexAttrib4f(2, 1.0, 1.0, 1.0, 1.0)  # current value of a disabled array: context state
+        GL.glDrawElements(GL.GL_TRIANGLES, self.count, GL.GL_UNSIGNED_INT, ctypes.c_void_p(0))
+
+    def delete(self, GL) -> None:
+        GL.glDeleteVertexArrays(1, [self.vao])
+        GL.glDeleteBuffers(len(self.buffers), self.buffers)
+
+
+def _primitive_arrays(primitive):
+    return primitive.positions, primitive.normals, primitive.color_0, primitive.indices
+
+
+class FaceDraw:
+    """The face scene (skin + static parts) drawn into its own framebuffer.
+
+    `face_scene` is scene.build_scene's FaceScene (pyrender objects, read for geometry, materials,
+    lights and camera only, never drawn by pyrender); `samples` > 0 draws into a multisampled
+    framebuffer and resolves it (GPU only; software renderers gain nothing from it); `lighting`
+    "vertex" or "pixel" (see shader_sources).
+    """
+
+    def __init__(self, GL, face_scene, width: int, height: int, samples: int = 0, lighting: str = "vertex"):
+        self.GL, self.width, self.height, self.samples = GL, int(width), int(height), int(samples)
+        self.lighting = lighting
+        scene = face_scene.scene
+        self._meshes, self.programs, self._framebuffers, self._renderbuffers = [], [], [], []
+        try:
+            self._build(GL, face_scene, scene)
+        except BaseException:
+            self.delete()
+            raise
+
+    def _build(self, GL, face_scene, scene) -> None:
+        from OpenGL.GL import shaders
+
+        lights = [(-scene.get_pose(node)[:3, 2], node.light.color * node.light.intensity)
+                  for node in scene.directional_light_nodes]
+        camera = scene.main_camera_node
+        projection = camera.camera.get_projection_matrix(width=self.width, height=self.height)
+        # y flipped in clip space: GL's first row is then the image's top row, so the frame reads back
+        # straight into the caller's array (no flip copy); the flip mirrors the winding (glFrontFace)
+        flip = np.diag([1.0, -1.0, 1.0, 1.0])
+        pv = (flip @ projection @ np.linalg.inv(scene.get_pose(camera))).astype(np.float32)
+        vertex_source, fragment_source = shader_sources(self.lighting, len(lights))
+        skin_node = next(node for node in scene.mesh_nodes if node.mesh.name == "skin")
+        others = [node for node in scene.mesh_nodes if node is not skin_node]
+        for node in [skin_node] + others:  # skin first: self._meshes[0]
+            for primitive in node.mesh.primitives:
+                positions, normals, colors, faces = _primitive_arrays(primitive)
+                dynamic = primitive is face_scene.skin
+                mesh = _Mesh(GL, positions, normals, colors, faces, dynamic=dynamic)
+                mesh.cull = not primitive.material.doubleSided
+                self._meshes.append(mesh)
+                # a program per mesh, its uniforms set once: no uniform calls per frame
+                program = shaders.compileProgram(shaders.compileShader(vertex_source, GL.GL_VERTEX_SHADER),
+                                                 shaders.compileShader(fragment_source, GL.GL_FRAGMENT_SHADER),
+                                                 validate=False)
+                self.programs.append(program)
+                mesh.program = program
+                material = primitive.material
+                GL.glUseProgram(program)
+
+                def uniform(name, program=program):
+                    return GL.glGetUniformLocation(program, name)
+
+                GL.glUniformMatrix4fv(uniform("PV"), 1, GL.GL_TRUE, pv)
+                GL.glUniform3f(uniform("cam_pos"), *scene.get_pose(camera)[:3, 3])
+                GL.glUniform3f(uniform("ambient_light"), *scene.ambient_light)
+                GL.glUniform4f(uniform("base_color_factor"), *material.baseColorFactor)
+                GL.glUniform1f(uniform("metallic_factor"), material.metallicFactor)
+                GL.glUniform1f(uniform("roughness_factor"), material.roughnessFactor)
+                for i, (direction, radiance) in enumerate(lights):
+                    GL.glUniform3f(uniform(f"light_direction[{i}]"), *direction)
+                    GL.glUniform3f(uniform(f"light_radiance[{i}]"), *radiance)
+                if not lights:
+                    GL.glUniform3f(uniform("light_radiance[0]"), 0.0, 0.0, 0.0)
+        GL.glUseProgram(0)
+        self.skin = self._meshes[0]
+        self._draw_fb = self._framebuffer(GL, self.samples, depth=True)
+        # multisampled: draw there, resolve into a single-sample buffer for the readback
+        self._read_fb = self._framebuffer(GL, 0, depth=False) if self.samples else self._draw_fb
+        bg = scene.bg_color
+        GL.glClearColor(float(bg[0]), float(bg[1]), float(bg[2]), 1.0)
+        GL.glEnable(GL.GL_DEPTH_TEST)
+        GL.glDepthFunc(GL.GL_LESS)
+        GL.glDisable(GL.GL_BLEND)
+        GL.glCullFace(GL.GL_BACK)
+        GL.glFrontFace(GL.GL_CW)  # counter-clockwise faces, seen through the y-flipped projection
+        GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)  # rows of width * 3 bytes
+        self._backdrop_fb = None
+        static = self._meshes[1:]
+        if static:
+            # The static parts (eyes, sockets, mouth bag) never move and always lie behind the skin
+            # (the skin wins every depth test against them), so they are drawn once, over the
+            # background colour, into a backdrop; a frame starts from a blit of it instead of a
+            # clear plus a draw of ~10k triangles (~2 ms at 512 px on llvmpipe).
+            self._backdrop_fb = self._framebuffer(GL, self.samples, depth=True)
+            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._backdrop_fb)
+            GL.glViewport(0, 0, self.width, self.height)
+            GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+            for mesh in static:
+                self._draw_mesh(GL, mesh)
+            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+            for mesh in static:
+                mesh.delete(GL)
+                GL.glDeleteProgram(mesh.program)
+            self._meshes, self.programs = [self.skin], [self.skin.program]
+
+    def _framebuffer(self, GL, samples: int, depth: bool):
+        """A new framebuffer with an RGBA8 (and a 24-bit depth) renderbuffer, width x height."""
+        framebuffer = GL.glGenFramebuffers(1)
+        self._framebuffers.append(framebuffer)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, framebuffer)
+        attachments = [(GL.GL_RGBA8, GL.GL_COLOR_ATTACHMENT0)]
+        if depth:
+            attachments.append((GL.GL_DEPTH_COMPONENT24, GL.GL_DEPTH_ATTACHMENT))
+        for fmt, point in attachments:
+            renderbuffer = GL.glGenRenderbuffers(1)
+            self._renderbuffers.append(renderbuffer)
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, renderbuffer)
+            if samples:
+                GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, fmt, self.width, self.height)
+            else:
+                GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, fmt, self.width, self.height)
+            GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, point, GL.GL_RENDERBUFFER, renderbuffer)
+        status = GL.glCheckFramebufferStatus(GL.GL_FRAMEBUFFER)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+        if status != GL.GL_FRAMEBUFFER_COMPLETE:
+            raise RuntimeError(f"offscreen framebuffer incomplete (status 0x{int(status):x})")
+        return framebuffer
+
+    @staticmethod
+    def _draw_mesh(GL, mesh) -> None:
+        (GL.glEnable if mesh.cull else GL.glDisable)(GL.GL_CULL_FACE)
+        GL.glUseProgram(mesh.program)
+        mesh.draw(GL)
+        GL.glBindVertexArray(0)
+        GL.glUseProgram(0)
+
+    def upload_skin(self, vertices, normals) -> None:
+        self.skin.upload(self.GL, vertices, normals)
+
+    def draw(self) -> np.ndarray:
+        """Draw every mesh and read the frame back: a new RGB uint8 (height, width, 3) array.
+
+        GL_RGB straight into the new array: on llvmpipe 0.4 ms at 512 px against 1.9 ms for
+        GL_RGBA into a preallocated buffer plus numpy's flip-and-drop-alpha copy (1.5 vs 7.9 at 1024).
+        """
+        GL = self.GL
+        if self._backdrop_fb is not None:
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._backdrop_fb)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._draw_fb)
+            GL.glBlitFramebuffer(0, 0, self.width, self.height, 0, 0, self.width, self.height,
+                                 GL.GL_COLOR_BUFFER_BIT, GL.GL_NEAREST)
+            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._draw_fb)
+            GL.glViewport(0, 0, self.width, self.height)
+            GL.glClear(GL.GL_DEPTH_BUFFER_BIT)
+        else:
+            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._draw_fb)
+            GL.glViewport(0, 0, self.width, self.height)
+            GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+        self._draw_mesh(GL, self.skin)
+        if self._draw_fb != self._read_fb:
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._draw_fb)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._read_fb)
+            GL.glBlitFramebuffer(0, 0, self.width, self.height, 0, 0, self.width, self.height,
+                                 GL.GL_COLOR_BUFFER_BIT, GL.GL_NEAREST)
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._read_fb)
+        image = np.empty((self.height, self.width, 3), np.uint8)
+        GL.glReadPixels(0, 0, self.width, self.height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE, image)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+        return image
+
+    def delete(self) -> None:
+        """Free every GL object (context current); safe to call twice."""
+        GL = self.GL
+        for mesh in self._meshes:
+            mesh.delete(GL)
+        for program in self.programs:
+            GL.glDeleteProgram(program)
+        if self._framebuffers:
+            GL.glDeleteFramebuffers(len(self._framebuffers), self._framebuffers)
+        if self._renderbuffers:
+            GL.glDeleteRenderbuffers(len(self._renderbuffers), self._renderbuffers)
+        self._meshes, self.programs, self._framebuffers, self._renderbuffers = [], [], [], []
