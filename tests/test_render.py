@@ -285,6 +285,14 @@ def test_per_vertex_lighting_lights_the_face(default_face):
     assert np.abs(reference.astype(int) - image).mean() < 0.5
 
 
+def test_angle_weighted_normals_render_like_area_ones(face, renderer):
+    from fas_control.render import Renderer
+
+    with Renderer(face, SIZE, SIZE, normals="angle") as angle:
+        image = angle.render()
+    assert np.abs(image.astype(int) - renderer.render()).mean() < 2.0
+
+
 def test_unknown_lighting_is_refused(face):
     from fas_control.render import Renderer
 

@@ -1,4 +1,7 @@
-"""Offscreen face renderer (pyrender through EGL or OSMesa) with in-place per-frame vertex updates.
+"""Offscreen face renderer (EGL or OSMesa) with in-place per-frame vertex updates.
+
+The default path draws with our own GL code (fast.FaceDraw: per-vertex lighting, one draw call a
+frame); `lean_shader=False` renders the same scene through pyrender's shaders, as a reference.
 
 Threading: a `Renderer` owns a GL context. Create it, render with it and close it on one thread;
 other threads hand vertex arrays to a `RenderThread`, which owns a Renderer on its own thread.
@@ -13,12 +16,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FasError
-from .gl import PACKAGES, choose_platform
 from .fast import FaceDraw
+from .gl import PACKAGES, choose_platform
 from .normals import VertexNormals
 from .scene import build_scene
 
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
+
 
 @lru_cache(maxsize=1)
 def _gl_renderer_class():
@@ -166,12 +170,13 @@ class Renderer:
     `Renderer(face, width=512, height=512, platform=None, samples=None)`; `platform` is "egl",
     "osmesa" or None (auto, see gl.choose_platform); `samples` is the MSAA count
     (default 0 on a software renderer, 4 on a GPU); `lean_shader=True` draws with our own GL path
-    (fast.FaceDraw: the metallic-roughness look of pyrender's shaders, two draw calls a frame),
+    (fast.FaceDraw: the metallic-roughness look of pyrender's shaders, one draw call a frame),
     `lean_shader=False` through pyrender's full PBR shaders (the reference; slower on llvmpipe);
     `lighting` ("vertex", the default, or "pixel") is where the lean path evaluates the BRDF:
-    per vertex is ~2x faster on llvmpipe and looks the same while triangles cover a few pixels
-    (the default face at up to 1024 px); `normals` is the VertexNormals weighting ("area", the
-    fastest, or "angle" as trimesh); `parts=False` leaves out eyeballs and mouth bag.
+    per vertex is ~1.7x faster at 512 px on llvmpipe (~3x at 1024) and looks the same while
+    triangles cover a few pixels (the default face, 8k-30k vertices, at up to 1024 px); `normals`
+    is the VertexNormals weighting ("area", the fastest, or "angle" as trimesh); `parts=False`
+    leaves out eyeballs and mouth bag.
     """
 
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
