@@ -50,11 +50,13 @@ class RenderWorker:
         if self._error is not None:
             raise self._error
 
-    def submit(self, k: int, t_ns: int, vertices: np.ndarray, oldest_event_ns: int | None) -> None:
+    def submit(self, k: int, t_ns: int, vertices: np.ndarray, arrivals: list[int]) -> None:
+        """Hand over a frame; `arrivals` are the arrival times of the events it is the first to show."""
         with self._cond:
-            if self._job is not None:
+            if self._job is not None:  # not rendered in time: its events show in this frame instead
                 self._stats.frame_superseded()
-            self._job = (k, t_ns, vertices, oldest_event_ns)
+                arrivals = self._job[3] + arrivals
+            self._job = (k, t_ns, vertices, arrivals)
             self._cond.notify()
 
     def _run(self):
@@ -73,10 +75,10 @@ class RenderWorker:
                     self._cond.wait_for(lambda: self._job is not None or self._closing)
                     if self._job is None:
                         return
-                    k, t_ns, vertices, oldest = self._job
+                    k, t_ns, vertices, arrivals = self._job
                     self._job = None
                 image = renderer.render(vertices)
-                self._stats.frame_rendered(oldest)
+                self._stats.frame_rendered(arrivals)
                 for out in self._outputs:
                     try:
                         out.write(k, t_ns, image)
@@ -221,7 +223,7 @@ class LiveSession:
                 for tap in self.frame_taps:
                     tap(k, deadline, vertices)
                 if worker is not None:
-                    worker.submit(k, deadline, vertices, due[0].t_ns if due else None)
+                    worker.submit(k, deadline, vertices, [e.t_ns for e in due])
                 k += 1
                 if self.status_stream is not None and time.monotonic_ns() >= next_status:
                     next_status += int(self.status_every * 1e9)

@@ -37,13 +37,13 @@ class LiveStats:
         with self._lock:
             self.events += n
 
-    def frame_rendered(self, oldest_event_ns: int | None, now_ns: int | None = None) -> None:
+    def frame_rendered(self, arrivals_ns=(), now_ns: int | None = None) -> None:
+        """A frame is on its way out; each event it is the first to show had latency now - arrival."""
         now_ns = time.monotonic_ns() if now_ns is None else now_ns
         with self._lock:
             self.frames_rendered += 1
             self._frame_times.append(now_ns)
-            if oldest_event_ns is not None:
-                self._latencies_ns.append(now_ns - oldest_event_ns)
+            self._latencies_ns.extend(now_ns - t for t in arrivals_ns)
 
     def fps(self) -> float:
         with self._lock:
@@ -53,7 +53,7 @@ class LiveStats:
         return (len(times) - 1) * 1e9 / (times[-1] - times[0])
 
     def latency_ms(self) -> tuple[float, float]:
-        """(p50, p99) input-to-rendered-frame latency in milliseconds; NaN before any event."""
+        """(p50, p99) input-to-rendered-frame latency over recent events, in ms; NaN before any event."""
         with self._lock:
             lat = np.fromiter(self._latencies_ns, dtype=np.int64)
         if lat.size == 0:
