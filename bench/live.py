@@ -29,6 +29,7 @@ import contextlib
 import io
 import os
 import re
+import shutil
 import sys
 import tempfile
 import threading
@@ -203,6 +204,7 @@ def live_latency(resolution: int | None, size: int, seconds: float, render_ms: f
     session.stop_event.set()
     runner.join(30)
     box.close()
+    shutil.rmtree(folder, ignore_errors=True)
     rss_after = rss_mib()
 
     done = sorted(clock.done.items())
