@@ -12,8 +12,9 @@ Every figure is printed next to a baseline measured in the same run, as a ratio:
   sim/serial_box.py) writes the bytes of a step change until the render thread hands the first frame
   that includes the step to the outputs, through the real SerialReader, mapping, AU resolver,
   deformer and LiveSession at 60 fps; vs the transport floor (pty os.write -> os.read, no parsing,
-  bench/devices.py) and vs the design floor (transport + the wait for the next frame deadline:
-  half a period at p50, a whole one at p99 + deform + render);
+  bench/devices.py) and vs the fixed-grid floor (what a loop that only samples on its frame
+  deadlines could do: transport + the wait for the next deadline, half a period at p50, a whole one
+  at p99, + deform + render; the live loop starts a frame at once on an onset, so it can beat it);
 - memory over --frames frames (bench/render_leak.py's leak check, 512 px, the live resolution unless
   --memory-resolution: RSS growth vs the RSS after 200 frames, GL object counts flat).
 Targets (issue 7, a 2-core machine without a GPU): 60 fps at 512x512 for the default face; p99
@@ -353,9 +354,9 @@ def main(argv=None) -> int:
                      live["fps"] >= 0.98 * FPS if is_default else None))
         p = next(x for x in parts if x["vertices"] == live["vertices"])
         design = p["deform"] + p["render"]
-        rows.append((f"latency p50 ms write->frame, {tag} (vs design floor)", live["p50"],
+        rows.append((f"latency p50 ms write->frame, {tag} (vs fixed-grid floor)", live["p50"],
                      floor_p50 + period_ms / 2 + design, "-", None))
-        rows.append((f"latency p99 ms write->frame, {tag} (vs design floor)", live["p99"],
+        rows.append((f"latency p99 ms write->frame, {tag} (vs fixed-grid floor)", live["p99"],
                      floor_p99 + period_ms + design, f"< {period_ms + 5:.2f}", live["p99"] < period_ms + 5))
         rows.append((f"latency p99 ms write->frame, {tag} (vs pty floor p99)", live["p99"], floor_p99, "-", None))
     rows.append((f"memory: RSS growth MiB over {mem['frames']} frames (vs RSS at 200)", mem["growth"], mem["base"],

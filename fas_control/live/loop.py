@@ -41,6 +41,7 @@ class RenderWorker:
         self._face, self._size, self._outputs, self._stats = face, (width, height), list(outputs), stats
         self._cond = threading.Condition()
         self._job = None
+        self._rendering = False
         self._closing = False
         self._error: BaseException | None = None
         self._ready = threading.Event()
@@ -50,11 +51,15 @@ class RenderWorker:
         if self._error is not None:
             raise self._error
 
-    def submit(self, k: int, t_ns: int, vertices: np.ndarray, arrivals: list[int]) -> None:
-        """Hand over a frame; `arrivals` are the arrival times of the events it is the first to show."""
+    def submit(self, k: int, t_ns: int, vertices: np.ndarray | None, arrivals: list[int]) -> None:
+        """Hand over a frame; `arrivals` are the arrival times of the events it is the first to show.
+        vertices None: the face has not changed, so the outputs get the last picture again."""
         with self._cond:
-            if self._job is not None:  # not rendered in time: its events show in this frame instead
-                self._stats.frame_superseded()
+            if self._job is not None:
+                if vertices is None:  # the pending frame shows the same face
+                    return
+                if self._job[2] is not None:  # not rendered in time: its events show in this one
+                    self._stats.frame_superseded()
                 arrivals = self._job[3] + arrivals
             self._job = (k, t_ns, vertices, arrivals)
             self._cond.notify()
@@ -69,6 +74,7 @@ class RenderWorker:
             self._ready.set()
             return
         self._ready.set()
+        image = None
         try:
             while True:
                 with self._cond:
@@ -77,15 +83,25 @@ class RenderWorker:
                         return
                     k, t_ns, vertices, arrivals = self._job
                     self._job = None
-                image = renderer.render(vertices)
+                    self._rendering = True
+                if vertices is not None or image is None:
+                    image = renderer.render(self._face.vertices if vertices is None else vertices)
                 self._stats.frame_rendered(arrivals)
                 for out in self._outputs:
                     try:
                         out.write(k, t_ns, image)
                     except Exception as exc:  # an output failing never stops the face
                         log.warning("output %s failed: %s", type(out).__name__, exc)
+                with self._cond:
+                    self._rendering = False
         finally:
             renderer.close()
+
+    @property
+    def idle(self) -> bool:
+        """Nothing queued and nothing being rendered."""
+        with self._cond:
+            return self._job is None and not self._rendering
 
     def close(self):
         with self._cond:
@@ -100,7 +116,7 @@ class LiveSession:
     def __init__(self, pipeline: Pipeline, readers: dict, fps: float = 60.0, outputs=(),
                  record_path=None, header: dict | None = None, size: tuple[int, int] = (512, 512),
                  render: bool = True, status_every: float = 1.0, status_stream=None, takes_dir="takes",
-                 frame_taps=()):
+                 frame_taps=(), early_start: bool = True):
         self.pipeline, self.readers, self.fps = pipeline, dict(readers), float(fps)
         self.outputs, self.size, self.render = list(outputs), size, render
         self.record_path = Path(record_path) if record_path else None
@@ -108,6 +124,7 @@ class LiveSession:
         self.status_every, self.status_stream = status_every, status_stream
         self.takes_dir = Path(takes_dir)
         self.frame_taps = list(frame_taps)  # callables (k, t_ns, vertices), on the frame loop thread
+        self.early_start = early_start
         self.stats = LiveStats()
         self.stop_event = threading.Event()
         self._queue: queue.SimpleQueue[ControlEvent] = queue.SimpleQueue()
@@ -176,6 +193,28 @@ class LiveSession:
         due, self._pending = self._pending[:n], self._pending[n:]
         return due
 
+    def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, worker) -> int | None:
+        """Wait for the frame's deadline and return its time (None when stopped).
+
+        Early start: input that arrives while the face is at rest (no input in the last frame
+        period) and the renderer is idle starts the frame at once, so an onset shows after one
+        render, not after up to a frame period more; the deadline grid then restarts from it.
+        """
+        while True:
+            now = time.monotonic_ns()
+            if now >= deadline:
+                return deadline
+            if self.stop_event.is_set():
+                return None
+            onset = self.early_start and bool(self._pending) and now - last_input_frame_ns >= period_ns
+            if onset and (worker is None or worker.idle):
+                return now
+            wait_s = min((deadline - now) / 1e9, 0.001 if onset else 0.05)  # onset: poll for the renderer
+            try:
+                self._pending.append(self._queue.get(timeout=wait_s))
+            except queue.Empty:
+                pass
+
     def _apply(self, events: list[ControlEvent]) -> None:
         for event in events:
             if self._writer is not None:
@@ -199,6 +238,8 @@ class LiveSession:
         end_ns = None if duration_s is None else t0 + int(duration_s * 1e9)
         next_status = t0 + int(self.status_every * 1e9)
         k = 0
+        last_input_frame = t0 - int(period_ns)  # when a frame last showed new input
+        last_vertices = None
         try:
             while not self.stop_event.is_set():
                 deadline = frame_time(t0, k, self.fps)
@@ -206,14 +247,20 @@ class LiveSession:
                     break
                 now = time.monotonic_ns()
                 if now < deadline:
-                    if self.stop_event.wait((deadline - now) / 1e9):
+                    start = self._wait_for_frame(deadline, last_input_frame, period_ns, worker)
+                    if start is None:
                         break
+                    if start < deadline:  # early start: the grid restarts at this frame
+                        t0 = start - frame_time(0, k, self.fps)
+                        deadline = start
                 elif now - deadline > period_ns:  # late by more than a frame: skip, never pile up
                     missed = int((now - deadline) // period_ns)
                     self.stats.frames_missed(missed)
                     k += missed
                     deadline = frame_time(t0, k, self.fps)
                 due = self._drain(deadline)
+                if due:
+                    last_input_frame = deadline
                 self._apply(due)
                 self.pipeline.tick(deadline)
                 vertices = self.pipeline.vertices()
@@ -222,8 +269,10 @@ class LiveSession:
                 self.stats.frame_computed()
                 for tap in self.frame_taps:
                     tap(k, deadline, vertices)
-                if worker is not None:
-                    worker.submit(k, deadline, vertices, [e.t_ns for e in due])
+                if worker is not None:  # an unchanged face is not rendered again
+                    same = last_vertices is not None and np.array_equal(vertices, last_vertices)
+                    worker.submit(k, deadline, None if same else vertices, [e.t_ns for e in due])
+                    last_vertices = vertices
                 k += 1
                 if self.status_stream is not None and time.monotonic_ns() >= next_status:
                     next_status += int(self.status_every * 1e9)
