@@ -157,3 +157,58 @@ def test_live_reports_a_bad_device_in_one_line(tmp_path):
     lines = [ln for ln in proc.stderr.splitlines() if ln.startswith("fas-control: error")]
     assert len(lines) == 1 and "nosuch" in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+class ManualReader:
+    """A device whose events the test emits by hand (the DeviceReader interface: start, stop, status)."""
+
+    def __init__(self, alias="box"):
+        from devices.base import DeviceStatus
+
+        self.alias, self.spec, self._emit = alias, "test:manual", None
+        self._status = DeviceStatus(alias, self.spec, "connected")
+
+    def start(self, emit):
+        self._emit = emit
+
+    def stop(self, timeout=2.0):
+        pass
+
+    def status(self):
+        return self._status
+
+    def move(self, value):
+        from fas_control.events import ControlEvent
+
+        event = ControlEvent(time.monotonic_ns(), self.alias, "pot0", int(value * 1023), value)
+        self._emit(event)
+        return event
+
+
+def test_an_onset_starts_its_frame_at_once_and_a_still_face_is_not_rendered_again(tmp_path, monkeypatch):
+    import threading
+
+    import fas_control.render.renderer as renderer_module
+
+    renders = []
+    original = renderer_module.Renderer.render
+    monkeypatch.setattr(renderer_module.Renderer, "render",
+                        lambda self, v=None: renders.append(1) or original(self, v))
+    mapping = tmp_path / "map.toml"
+    mapping.write_text('[devices]\nbox = "sim:serial"\n[[binding]]\ncontrol = "box.pot0"\ntarget = "AU12"\n')
+    pipeline = Pipeline.build("default", mapping_path=mapping, resolution=RESOLUTION)
+    reader = ManualReader()
+    frames = []
+    session = LiveSession(pipeline, {"box": reader}, fps=10, size=(64, 64),  # a 100 ms frame period
+                          frame_taps=[lambda k, t, v: frames.append((k, t, pipeline.state.aus.get("12", 0.0)))])
+    runner = threading.Thread(target=session.run, kwargs={"duration_s": 2.0})
+    runner.start()
+    time.sleep(0.75)
+    event = reader.move(0.8)
+    runner.join(20)
+    shown = next((k, t) for k, t, au in frames if au > 0.5)
+    assert shown[1] - event.t_ns < 20_000_000, "the onset waited for the next frame deadline"
+    assert shown[1] >= event.t_ns
+    # a still face before and after the onset is rendered once each, not once per frame
+    assert len(frames) >= 15 and len(renders) <= 4, (len(frames), len(renders))
+    assert session.stats.frames_rendered == len(frames)
