@@ -52,11 +52,11 @@ class Pipeline:
         library = None
         emotions = None
         if library_path is not None:
-            from .facs import Resolver, load_emotions, load_library
+            from .facs import Resolver, load_library
 
             library = load_library(library_path)
             emotions_path = Path(emotions_path) if emotions_path else config_path("emotions.toml")
-            emotions = load_emotions(emotions_path, library) if emotions_path.exists() else None
+            emotions = load_emotions_quietly(emotions_path, library) if emotions_path.exists() else None
             resolver = Resolver(library, deformer.muscle_names, deformer.sides, emotions)
         engine = None
         if mapping is None and mapping_path is not None:
@@ -106,6 +106,22 @@ class Pipeline:
     def vertices(self) -> np.ndarray:
         activations, jaw = self.activations()
         return self.deformer.deform(activations, jaw)
+
+
+def load_emotions_quietly(path: Path, library):
+    """The emotion presets, with one warning line (not one per preset) naming the AUs the library lacks."""
+    import warnings
+
+    from .facs import load_emotions
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        emotions = load_emotions(path, library)
+    lacking = "; ".join(f"{name} {'+'.join(aus)}" for name, aus in emotions.missing.items() if aus)
+    if lacking:
+        warnings.warn(f"{path}: presets use AUs library {library.rig!r} cannot produce, using the rest: {lacking}",
+                      stacklevel=3)
+    return emotions
 
 
 def frame_time(start_ns: int, k: int, fps: float) -> int:
