@@ -19,7 +19,8 @@ DEMO_MAPPING = "demo.toml"
 def add_arguments(p):
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
     p.add_argument("--seconds", type=float, default=12.5, help="length of the performance")
-    p.add_argument("--fps", type=float, default=30.0, help="live and video frame rate")
+    p.add_argument("--live-fps", type=float, default=60.0, help="the live loop's frame rate")
+    p.add_argument("--fps", type=float, default=30.0, help="the video's frame rate")
     p.add_argument("--size", type=int, default=512, help="video frame size in pixels (square)")
     p.add_argument("--resolution", type=int, help="default-face vertex count")
     p.add_argument("--no-sheet", action="store_true", help="skip the AU contact sheet")
@@ -38,11 +39,11 @@ def run(args):
     mapping_path = config_path("mappings", DEMO_MAPPING)
     log_path = out / "demo-take.jsonl"
 
-    print(f"demo: live take ({args.seconds:g} s, {args.fps:g} fps) from a simulated fader box and "
+    print(f"demo: live take ({args.seconds:g} s, {args.live_fps:g} fps) from a simulated fader box and "
           f"microcontroller -> {log_path}", file=sys.stderr)
     pipeline = Pipeline.build("default", mapping_path=mapping_path, resolution=args.resolution)
     readers = open_readers(device_specs(pipeline.mapping, {}))
-    session = LiveSession(pipeline, readers, fps=args.fps, record_path=log_path, size=(args.size, args.size),
+    session = LiveSession(pipeline, readers, fps=args.live_fps, record_path=log_path, size=(args.size, args.size),
                           header={"mapping": str(mapping_path), "face": "default", "resolution": args.resolution,
                                   "rig": getattr(pipeline.rig, "name", None)},
                           status_stream=sys.stderr)
