@@ -4,6 +4,7 @@ set -euo pipefail
 venv=${1:-.venv}
 pkgs=(libosmesa6 libegl1 libegl-mesa0 libgl1-mesa-dri jackd2 libasound2 libhidapi-hidraw0 ffmpeg xvfb)
 missing=()
+python3 -c 'import ensurepip, venv' 2>/dev/null || pkgs+=(python3-venv)  # Debian splits venv out of python3
 if command -v dpkg-query >/dev/null 2>&1; then
   for p in "${pkgs[@]}"; do
     dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -19,6 +20,8 @@ if [ ${#missing[@]} -gt 0 ]; then
   $sudo apt-get update -qq
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
+python3 -c 'import sys; sys.exit(sys.version_info < (3, 11))' || {
+  echo "fas-control setup: needs Python 3.11 or newer (found $(python3 --version 2>&1))" >&2; exit 1; }
 python3 -m venv "$venv"
 "$venv/bin/python" -m pip install -q --upgrade pip >/dev/null 2>&1 || true
 "$venv/bin/python" -m pip install -q -e ".[test]"
