@@ -1,7 +1,6 @@
 """`fas-control check`: every shipped config passes; problems print as file:line: field: message, exit 1."""
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
@@ -13,15 +12,11 @@ from fas_control.commands.check import check_file
 
 REPO = Path(__file__).resolve().parent.parent
 SHIPPED = sorted((REPO / "configs").rglob("*.toml"))
-LOADERS = {"rig": "fas_control.model.rig", "au library": "fas_control.facs", "emotions": "fas_control.facs",
-           "device profile": "devices.profiles"}
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(REPO / "configs")))
 def test_every_shipped_config_passes_check(path, capsys):
     kind, problems = check_file(path)
-    if kind in LOADERS and importlib.util.find_spec(LOADERS[kind]) is None:
-        pytest.skip(f"the {kind} loader ({LOADERS[kind]}) is not written yet")
     assert kind is not None and problems == []
     assert main(["check", str(path)]) == 0
     assert capsys.readouterr().out == f"{path}: ok ({kind})\n"

@@ -289,12 +289,10 @@ def test_rig_serves_the_face_at_every_resolution(rig, faces_by_resolution):
 # ---------------------------------------------------------------- the picture
 
 def test_render_at_rest(face, test_output):
-    render = pytest.importorskip("fas_control.render")
+    from fas_control import render
+
     path = test_output / "default-face.png"
-    try:
-        render.render_png(face, face.vertices, path, width=400, height=500)
-    except FasError as exc:  # no offscreen OpenGL on this machine
-        pytest.skip(str(exc))
+    render.render_png(face, face.vertices, path, width=400, height=500)
     from PIL import Image
     image = np.asarray(Image.open(path).convert("RGB")).astype(int)
     background = image[2, 2]

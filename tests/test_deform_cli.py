@@ -117,16 +117,7 @@ def test_subprocess_exit_code_and_no_traceback(waters_dir, tmp_path):
     assert "Traceback" not in proc.stderr and "0.0-2.0" in proc.stderr
 
 
-def _render_available() -> bool:
-    try:
-        from fas_control.render import render_png  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 @pytest.mark.render
-@pytest.mark.skipif(not _render_available(), reason="fas_control.render.render_png not there yet")
 def test_render_writes_a_png(waters_dir, tmp_path, capsys):
     from PIL import Image
     png = tmp_path / "x.png"

@@ -4,7 +4,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fas_control.errors import FasError
 
 pytestmark = pytest.mark.render
 
@@ -26,11 +25,8 @@ def posed(request):
 def _render(face, vertices):
     from fas_control.render import Renderer
 
-    try:
-        with Renderer(face, SIZE, SIZE) as renderer:
-            return renderer.render(vertices)
-    except FasError as exc:  # no offscreen OpenGL on this machine
-        pytest.skip(str(exc))
+    with Renderer(face, SIZE, SIZE) as renderer:  # no offscreen OpenGL is a failure: CI installs Mesa
+        return renderer.render(vertices)
 
 
 def test_rest_and_smile_render_as_a_lit_face_on_a_background(posed, test_output):

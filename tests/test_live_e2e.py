@@ -12,7 +12,6 @@ import urllib.request
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from fas_control.live import LiveSession
 from fas_control.live.outputs import PreviewServer

@@ -181,8 +181,7 @@ def test_nanokontrol2_end_to_end_through_midi_and_facs():
     from fas_control.mapping.config import names_for_face
     from fas_control.model.rig import load_rig
     muscles, aus, emotions = names_for_face("default")
-    if muscles is None or aus is None:
-        pytest.skip("default rig or AU library not shipped yet")
+    assert muscles is not None and aus is not None, "the default rig and AU library are shipped"
     mapping = load_mapping(REPO / "configs" / "mappings" / "nanokontrol2.toml", muscles, aus, emotions)
     engine = MappingEngine(mapping)
     decoder = midi.MidiDecoder("nano", load_profile(mapping.devices["nano"].profile))

@@ -4,8 +4,6 @@ from __future__ import annotations
 import json
 import sys
 
-from fas_control.errors import FasError
-
 
 def add_arguments(p):
     p.add_argument("--device", action="append", metavar="ALIAS=SPEC", help="a device (repeatable); "

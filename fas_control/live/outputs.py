@@ -181,7 +181,7 @@ class WindowOutput(Output):
         root.mainloop()
         # Tk objects must die on the thread that made them (else Tcl aborts the process)
         label.image = None
-        del label, root, refresh
+        label = root = refresh = None  # noqa: F841 (dropped here, on the Tk thread)
         import gc
 
         gc.collect()
