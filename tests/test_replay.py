@@ -360,3 +360,25 @@ def test_real_time_replay_keeps_the_takes_pace(tmp_path, face_spec, capsys):
     # frames wait for their wall-clock time: 0.6 s of take (frames 0..12 at 20 fps), 0.15 s at 4x
     assert walls[1.0] >= 0.55 and walls[4.0] < walls[1.0] / 2
     assert "13 frames shown" in capsys.readouterr().err
+
+
+def test_real_time_replay_to_the_preview_renders_frames(tmp_path, face_spec, capsys):
+    import argparse
+
+    from fas_control.commands.replay import replay_realtime
+    from fas_control.live import outputs
+
+    served = []
+    original = outputs.PreviewServer.write
+    outputs.PreviewServer.write = lambda self, k, t, image: served.append(image.shape) or original(self, k, t, image)
+    try:
+        path, _ = _recorded_take(tmp_path, face_spec, seconds=0.6)
+        take = read_take(path)
+        pipeline, _ = build_pipeline(take)
+        options = dict(log=str(path), window=False, preview=0, host="127.0.0.1", headless=False, from_s=None,
+                       to_s=None, grid=False, size=48, quiet=False, speed=1.0)
+        assert replay_realtime(take, pipeline, 20.0, argparse.Namespace(**options)) == 0
+    finally:
+        outputs.PreviewServer.write = original
+    assert served and served[0] == (48, 48, 3)
+    assert "frames shown" in capsys.readouterr().err

@@ -103,7 +103,7 @@ def replay_realtime(take, pipeline, fps, args) -> int:
                 continue
             stats.frame_computed()
             if worker is not None:
-                worker.submit(k, t_ns, vertices, None)
+                worker.submit(k, t_ns, vertices, [])
             shown += 1
     except KeyboardInterrupt:
         pass
