@@ -55,10 +55,10 @@ target = "jaw"
 def run_session(mapping: Path, log: Path, seconds: float, **kwargs):
     pipeline = Pipeline.build("default", mapping_path=mapping, resolution=RESOLUTION)
     readers = open_readers(device_specs(pipeline.mapping, {}))
-    live_frames = {}
+    live_frames = {}  # frame time -> vertices, as the live loop computed them
     session = LiveSession(pipeline, readers, fps=30, record_path=log, size=(96, 96),
                           header={"mapping": str(mapping), "face": "default", "resolution": RESOLUTION},
-                          frame_taps=[lambda k, t, v: live_frames.__setitem__(k, v.copy())], **kwargs)
+                          frame_taps=[lambda k, t, v: live_frames.__setitem__(t, v.copy())], **kwargs)
     return session, live_frames
 
 
@@ -79,18 +79,23 @@ def test_live_take_replays_to_the_same_face(tmp_path, jack_server):
     rest = session.pipeline.deformer.deform({}, 0.0)
     assert any(not np.array_equal(v, rest) for v in live_frames.values()), "the face never moved"
 
+    # replay lays the live frames on the 30 fps grid: grid frame j shows the newest live frame
+    # computed before frame j + 1's time, bit for bit
     replay, _ = build_pipeline(take)
-    replayed = {k: v for k, _, v in replay_frames(take, replay, 30)}
-    compared = 0
-    for k, vertices in live_frames.items():
-        assert k in replayed, f"frame {k} missing from the replay"
-        assert np.array_equal(replayed[k], vertices), f"frame {k} differs from the live face"
-        compared += 1
-    assert compared == len(live_frames)
+    replayed = list(replay_frames(take, replay, 30))
+    times = sorted(live_frames)
+    assert len(replayed) >= len(times) - 2
+    period = 1_000_000_000 // 30
+    for j, t, vertices in replayed:
+        newest = max(lt for lt in times if lt < t + period)
+        assert np.array_equal(vertices, live_frames[newest]), f"replayed frame {j} differs from the live face"
+    shown = {lt for _, t, _ in replayed for lt in [max(x for x in times if x < t + period)]}
+    assert len(shown) >= len(times) - 2, "live frames missing from the replay"
 
     again, _ = build_pipeline(take)
-    twice = {k: v for k, _, v in replay_frames(take, again, 30)}
-    assert all(np.array_equal(twice[k], replayed[k]) for k in replayed)
+    twice = list(replay_frames(take, again, 30))
+    assert len(twice) == len(replayed)
+    assert all(np.array_equal(a[2], b[2]) and a[:2] == b[:2] for a, b in zip(twice, replayed))
 
 
 def test_preview_serves_the_live_face(tmp_path):

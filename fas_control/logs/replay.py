@@ -168,16 +168,27 @@ def replay_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, spee
 
 
 def _marked_frames(take: Take, pipeline, fps: float, origin: int, first_ns, end_ns: int):
+    """The live loop's own frames laid on the fps grid from `origin`: grid frame j shows the newest
+    live frame computed before frame j + 1's time. A frame the live loop skipped repeats the one
+    before; when an onset started a frame early (docs/live.md) the grid keeps the take's timing."""
     from fas_control.pipeline import FrameMark, frame_time, frames_from_marks
 
     items = [it for it in take.marked_items() if not (isinstance(it, FrameMark) and it.t_ns > end_ns)]
-    previous = None
-    for k, t, vertices in frames_from_marks(items, pipeline, first_ns):
-        if previous is not None:
-            for skipped in range(previous[0] + 1, k):  # the live loop was late: its outputs kept the last frame
-                yield skipped, frame_time(origin, skipped, fps), previous[2]
-        previous = (k, t, vertices)
-        yield k, t, vertices
+    j, current = None, None
+    for _, t, vertices in frames_from_marks(items, pipeline, first_ns):
+        if j is None:
+            j = _slot(origin, t, fps, frame_time)
+        while frame_time(origin, j + 1, fps) <= t:  # slot j is complete: its newest frame is `current`
+            yield j, frame_time(origin, j, fps), current
+            j += 1
+        current = vertices
+    if current is not None:
+        yield j, frame_time(origin, j, fps), current
+
+
+def _slot(origin: int, t_ns: int, fps: float, frame_time) -> int:
+    """The grid slot [frame j, frame j + 1) that holds time t_ns (0 before the origin)."""
+    return max(0, _first_k_at(origin, t_ns + 1, fps, frame_time) - 1)
 
 
 def frame_count(take: Take, fps: float, from_s=None, to_s=None, speed=1.0, exact: bool | None = None) -> int:
@@ -186,8 +197,8 @@ def frame_count(take: Take, fps: float, from_s=None, to_s=None, speed=1.0, exact
 
     _, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
     if exact if exact is not None else uses_frame_marks(take, fps, speed):
-        ks = [m.k for m in take.frame_marks() if (first_ns is None or m.t_ns >= first_ns) and m.t_ns <= end_ns]
-        return ks[-1] - ks[0] + 1 if ks else 0
+        ts = [m.t_ns for m in take.frame_marks() if (first_ns is None or m.t_ns >= first_ns) and m.t_ns <= end_ns]
+        return _slot(origin, ts[-1], fps, frame_time) - _slot(origin, ts[0], fps, frame_time) + 1 if ts else 0
     k_end = _first_k_at(origin, end_ns, fps, frame_time)
     k_first = 0 if first_ns is None else _first_k_at(origin, first_ns, fps, frame_time)
     return max(0, k_end - k_first + 1)
