@@ -2,11 +2,10 @@
 from __future__ import annotations
 
 import math
-import re
-import tomllib
 import warnings
 from pathlib import Path
 
+from fas_control.configfile import parse_toml
 from fas_control.errors import ConfigError, ConfigErrors, FasError
 from fas_control.paths import REPO_ROOT, config_path
 
@@ -65,10 +64,9 @@ def check_file(path: Path) -> tuple[str | None, list[str]]:
     except OSError as exc:
         return None, [f"{path}: cannot read: {exc.strerror or exc}"]
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        return None, [str(ConfigError(path, int(m.group(1)) if m else 0, None, f"not valid TOML: {exc}"))]
+        data = parse_toml(text, path)
+    except ConfigError as exc:
+        return None, [str(exc)]
     kind = detect_kind(data)
     if kind is None:
         return None, [f"{path}: cannot tell what kind of config this is (one of: {', '.join(KINDS)})"]

@@ -1,11 +1,10 @@
 """Emotion presets (`configs/emotions.toml`): named AU combinations after the EMFACS prototypes."""
 from __future__ import annotations
 
-import re
-import tomllib
 import warnings
 from pathlib import Path
 
+from ..configfile import parse_toml
 from ..errors import ConfigError, ConfigErrors, FasError
 from .expression import parse_expression, split_key
 from .library import AULibrary, _line_finder
@@ -31,11 +30,7 @@ def load_emotions(path, library: AULibrary | None = None) -> Emotions:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ConfigError(path, None, None, "emotions file not found") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        raise ConfigError(path, int(m.group(1)) if m else None, None, f"not valid TOML: {exc}") from None
+    data = parse_toml(text, path)
     line_of = _line_finder(text)
     table = data.get("emotion")
     if not isinstance(table, dict) or not table:

@@ -7,11 +7,11 @@ import os
 import re
 import shutil
 import tempfile
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
 
+from ..configfile import parse_toml
 from ..errors import ConfigError, ConfigErrors, FasError
 
 AU_MIN, AU_MAX = 1, 64
@@ -136,11 +136,7 @@ def load_library(path, muscle_names: Iterable[str] | None = None) -> AULibrary:
 def parse_library(text: str, path, muscle_names: Iterable[str] | None = None) -> AULibrary:
     """Parse library TOML text (`path` is only for messages)."""
     path = Path(path)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        raise ConfigError(path, int(m.group(1)) if m else None, None, f"not valid TOML: {exc}") from None
+    data = parse_toml(text, path)
     line_of = _line_finder(text)
     rig = data.get("rig")
     if not isinstance(rig, str) or not rig:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import difflib
 import re
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -16,6 +15,7 @@ from fas_control.errors import ConfigError, ConfigErrors, FasError
 
 from .curves import CURVE_NAMES
 from .takeover import TAKEOVER_MODES
+from ..configfile import parse_toml
 
 TARGET_RANGES = {"au": (0.0, 1.0), "muscle": (0.0, 2.0), "jaw": (0.0, 4.0), "emotion": (0.0, 1.0)}
 ACTIONS = ("record_au", "select_slot", "record_selected", "reset", "snapshot", "recall",
@@ -276,10 +276,9 @@ def parse_mapping(text: str, path, muscles=None, aus=None, emotions=None) -> Map
     """Validate a mapping given as text (see load_mapping)."""
     path = Path(path)
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        m = re.search(r"line (\d+)", str(exc))
-        raise ConfigErrors([ConfigError(path, int(m.group(1)) if m else 0, None, f"not valid TOML: {exc}")]) from None
+        data = parse_toml(text, path)
+    except ConfigError as exc:
+        raise ConfigErrors([exc]) from None
     problems = _Problems(path, key_lines(text))
     problems.unknown_keys((), data, TOP_KEYS, "")
 

@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from ..configfile import parse_toml
 from ..errors import ConfigError, ConfigErrors, FasError
 
 MUSCLE_TYPES = ("linear", "sheet", "sphincter_mouth", "sphincter_eye")
@@ -452,11 +452,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
 
 def parse_rig(text: str, path: str = "<rig>") -> Rig:
     """Parse and validate rig TOML text; raises ConfigError / ConfigErrors naming file:line: muscle: field."""
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        match = re.search(r"line (\d+)", str(exc))
-        raise ConfigError(path, int(match.group(1)) if match else None, None, f"not valid TOML: {exc}") from None
+    raw = parse_toml(text, path)
     lines, check = _Lines(text), _Checker(path)
     for key in raw:
         if key not in _TOP_FIELDS:

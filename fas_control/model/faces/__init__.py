@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,7 @@ from ...errors import ConfigError, FasError
 from ...paths import config_path
 from ..face import Face
 from ..rig import Rig, load_rig
+from ...configfile import parse_toml
 
 SPEC_HELP = "default | waters:PATH_TO_GEOFACE_FOLDER | mesh:PATH (with a rig)"
 
@@ -20,11 +20,9 @@ def read_landmarks(path, vertices: np.ndarray) -> dict[str, int]:
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
-        raw = tomllib.loads(text)
     except FileNotFoundError:
         raise FasError(f"landmarks file not found: {path}") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(path, None, None, f"not valid TOML: {exc}") from None
+    raw = parse_toml(text, path)
     lines = text.splitlines()
 
     def line_of(key):
