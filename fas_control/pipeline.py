@@ -132,10 +132,11 @@ def frame_time(start_ns: int, k: int, fps: float) -> int:
 
 
 def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start_ns: int,
-           end_ns: int | None = None, first_ns: int | None = None) -> Iterator[tuple[int, int, np.ndarray]]:
-    """Yield (k, t_ns, vertices): frame k, at frame_time(start_ns, k, fps), includes exactly the
-    events with t_ns <= its deadline. Frames run until the first one at or past end_ns (default:
-    the last event); frames before first_ns are computed for their events but not yielded."""
+           end_ns: int | None = None, first_ns: int | None = None,
+           sample=None) -> Iterator[tuple[int, int, np.ndarray]]:
+    """Yield (k, t_ns, sample(pipeline)), vertices by default: frame k, at frame_time(start_ns, k, fps),
+    includes exactly the events with t_ns <= its deadline. Frames run until the first one at or past
+    end_ns (default: the last event); frames before first_ns take their events but are not yielded."""
     ordered = sorted(events, key=lambda e: e.t_ns)  # stable: equal times keep arrival order
     if end_ns is None:
         end_ns = ordered[-1].t_ns if ordered else start_ns
@@ -147,7 +148,7 @@ def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start
             i += 1
         pipeline.tick(t)
         if first_ns is None or t >= first_ns:
-            yield k, t, pipeline.vertices()
+            yield k, t, pipeline.vertices() if sample is None else sample(pipeline)
         if t >= end_ns:
             return
         k += 1

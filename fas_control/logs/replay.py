@@ -213,22 +213,11 @@ def _first_k_at(origin: int, t_ns: int, fps: float, frame_time) -> int:
 
 def state_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed=1.0):
     """(k, t_ns, FaceState copy) per frame, the same frame grid as replay_frames without deforming."""
-    from fas_control.pipeline import frame_time
+    from fas_control.pipeline import frames
 
     events, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
-    ordered = sorted(events, key=lambda e: e.t_ns)
-    i, k = 0, 0
-    while True:
-        t = frame_time(origin, k, fps)
-        while i < len(ordered) and ordered[i].t_ns <= t:
-            pipeline.feed(ordered[i])
-            i += 1
-        pipeline.tick(t)
-        if first_ns is None or t >= first_ns:
-            yield k, t, pipeline.state.copy()
-        if t >= end_ns:
-            return
-        k += 1
+    return frames(events, pipeline, fps, origin, end_ns=end_ns, first_ns=first_ns,
+                  sample=lambda p: p.state.copy())
 
 
 def render_to_video(frames, face, out, fps: float, size: int, platform: str | None = None,
