@@ -26,7 +26,8 @@ from typing import Iterable
 import numpy as np
 
 from devices.midi import InprocOutput, encode_relative
-from devices.profiles import MIDI_ID, ControlSpec, Profile, load_profile
+from devices.midi.ids import MidiControlId, parse_midi_id
+from devices.profiles import ControlSpec, Profile, load_profile
 from fas_control.errors import FasError
 
 from .gestures import Drop, Flood, Garbage, Script, Unplug
@@ -134,10 +135,10 @@ class MidiBox:
 
     def _send(self, control: str, value: float) -> list[int]:
         spec = self._spec(control)
-        m = MIDI_ID.match(spec.id)
-        ch = int(m["ch"])
+        cid = MidiControlId.parse(spec.id)
+        ch, n = cid.channel, cid.number
         value = min(1.0, max(0.0, float(value)))
-        if m["cc"] and spec.kind == "rel":
+        if cid.kind == "cc" and spec.kind == "rel":
             position = round(value * self.rel_resolution)
             steps = position - self._rel_position.get(control, 0)
             if steps == 0:
@@ -145,23 +146,23 @@ class MidiBox:
             self._rel_position[control] = position
             chunks = [max(-63, min(63, steps - done)) for done in range(0, steps, 63 if steps > 0 else -63)]
             raw, data = steps, [b for chunk in chunks
-                                for b in (0xB0 | ch - 1, int(m["ccn"]), encode_relative(chunk, spec.encoding))]
-        elif m["cc"]:
+                                for b in (0xB0 | ch - 1, n, encode_relative(chunk, spec.encoding))]
+        elif cid.kind == "cc":
             raw = round(value * 127) if spec.kind != "button" else (127 if value >= 0.5 else 0)
-            data = [0xB0 | ch - 1, int(m["ccn"]), raw]
-        elif m["note"]:
+            data = [0xB0 | ch - 1, n, raw]
+        elif cid.kind == "note":
             raw = 127 if value >= 0.5 else 0
-            data = [(0x90 if raw else 0x80) | ch - 1, int(m["note"]), raw]
-        elif m["pb"]:
+            data = [(0x90 if raw else 0x80) | ch - 1, n, raw]
+        elif cid.kind == "pb":
             raw = round(value * 16383)
             data = [0xE0 | ch - 1, raw & 0x7F, raw >> 7]
-        elif m["cc14"]:
-            raw, n = round(value * 16383), int(m["cc14"])
+        elif cid.kind == "cc14":
+            raw = round(value * 16383)
             msb, lsb = [0xB0 | ch - 1, n, raw >> 7], [0xB0 | ch - 1, n + 32, raw & 0x7F]
             data = lsb + msb if self.lsb_first else msb + lsb
         else:  # nrpn / rpn
-            raw, param = round(value * 16383), int(m["param"])
-            sel = (99, 98) if m["nrpn"] == "nrpn" else (101, 100)
+            raw, param = round(value * 16383), n
+            sel = (99, 98) if cid.kind == "nrpn" else (101, 100)
             status = 0xB0 | ch - 1
             data = [] if self._selected.get(ch) == (sel[0], param) else \
                 [status, sel[0], param >> 7, status, sel[1], param & 0x7F]
@@ -169,8 +170,8 @@ class MidiBox:
         if spec.kind != "rel" and self._last_raw.get(control) == raw:
             return []
         self._last_raw[control] = raw
-        if m["nrpn"]:
-            self._selected[ch] = ((99, 98) if m["nrpn"] == "nrpn" else (101, 100))[0], int(m["param"])
+        if cid.kind in ("nrpn", "rpn"):
+            self._selected[ch] = ((99, 98) if cid.kind == "nrpn" else (101, 100))[0], n
         if self._dropping():
             self.dropped += 1
             return []
@@ -193,7 +194,7 @@ class MidiBox:
             return self.profile.controls[control]
         if self.profile is not None and self.profile.by_id(control) is not None:
             return self.profile.by_id(control)
-        if not MIDI_ID.match(control):
+        if parse_midi_id(control) is None:
             raise FasError(f"MidiBox: control {control!r}: not a MIDI control id"
                            + (f" nor a control of profile {self.profile.name!r}" if self.profile else ""))
         return ControlSpec(control, "button" if ".note" in control else "abs")

@@ -483,7 +483,7 @@ def test_spec_errors():
 
 
 def test_backend_problem_and_list_devices(monkeypatch):
-    monkeypatch.setattr(midi, "ALSA_SEQ", "/nonexistent/snd/seq")
+    monkeypatch.setattr(midi.rtmidi_backend, "ALSA_SEQ", "/nonexistent/snd/seq")
     assert midi.backend_problem("alsa") == "ALSA sequencer not available (/nonexistent/snd/seq missing)"
     monkeypatch.setenv("FAS_MIDI_API", "inproc")
     assert midi.default_api() == "inproc" and midi.backend_problem() is None

@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 
 import devices
 from devices.midi import MidiDecoder, _Framer
-from devices.profiles import MIDI_ID, load_profile
+from devices.midi.ids import parse_midi_id
+from devices.profiles import load_profile
 from sim.midi_box import MidiBox
 
 SETTINGS = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -69,7 +70,7 @@ def test_random_bytes_give_only_well_formed_events(data, options, time_step):
     for i in range(0, len(data), 7):  # chunks at advancing times, so pair windows open and close
         events += decoder.feed_bytes(data[i:i + 7], i * time_step * 1_000_000)
     for e in events:
-        assert MIDI_ID.match(e.control), e
+        assert parse_midi_id(e.control) is not None, e
         if e.kind == "abs":
             assert -1.0 <= e.value <= 1.0
         elif e.kind == "rel":

@@ -28,9 +28,6 @@ ENCODINGS = ("twos_complement", "binary_offset", "sign_magnitude")
 RANGES = ("unipolar", "bipolar")
 CONTROL_KEYS = ("id", "kind", "encoding", "range")
 
-# MIDI control ids (docs/midi.md): ch{C}.cc{N} | ch{C}.cc14:{N} | ch{C}.nrpn{P} | ch{C}.rpn{P} | ch{C}.pb | ch{C}.note{N}
-MIDI_ID = re.compile(r"^ch(?P<ch>\d{1,2})\.(?:(?P<cc>cc)(?P<ccn>\d{1,3})|cc14:(?P<cc14>\d{1,2})"
-                     r"|(?P<nrpn>nrpn|rpn)(?P<param>\d{1,5})|(?P<pb>pb)|note(?P<note>\d{1,3}))$")
 
 
 @dataclass(frozen=True)
@@ -155,25 +152,21 @@ def _control_spec(friendly: str, entry, transport: str, fail) -> ControlSpec:
     if value_range is not None and value_range not in RANGES:
         fail(f"range {value_range!r}: expected one of {', '.join(RANGES)}")
     if transport == "midi":
-        _check_midi_id(control_id, kind, fail)
+        control_id = _check_midi_id(control_id, kind, fail)
     return ControlSpec(control_id, kind, encoding, value_range, friendly)
 
 
-def _check_midi_id(control_id: str, kind: str, fail) -> None:
-    m = MIDI_ID.match(control_id)
-    if not m:
-        fail(f"id {control_id!r}: expected ch{{C}}.cc{{N}}, ch{{C}}.cc14:{{N}}, ch{{C}}.nrpn{{P}}, "
-             f"ch{{C}}.pb or ch{{C}}.note{{N}}")
-    if not 1 <= int(m["ch"]) <= 16:
-        fail(f"id {control_id!r}: channel must be 1-16")
-    if m["cc"] and int(m["ccn"]) > 127 or m["note"] and int(m["note"]) > 127:
-        fail(f"id {control_id!r}: number must be 0-127")
-    if m["cc14"] and int(m["cc14"]) > 31:
-        fail(f"id {control_id!r}: a 14-bit CC's MSB is on CC 0-31")
-    if m["param"] and int(m["param"]) > 16383:
-        fail(f"id {control_id!r}: parameter number must be 0-16383")
-    if kind == "rel" and not m["cc"]:
+def _check_midi_id(control_id: str, kind: str, fail) -> str:
+    """The id in its canonical form (devices/midi/ids.py), or fail with the reason."""
+    from ..midi.ids import MidiControlId
+
+    try:
+        cid = MidiControlId.parse(control_id)
+    except ValueError as exc:
+        fail(str(exc))
+    if kind == "rel" and cid.kind != "cc":
         fail(f"id {control_id!r}: kind \"rel\" needs a 7-bit CC id")
+    return str(cid)
 
 
 def _line_of(lines: list[str], key: str, section: str | None) -> int | None:

@@ -3,11 +3,12 @@ control stream with exact tick->ns times, decoded by the device layer's MidiDeco
 events of a take to a .mid file."""
 from __future__ import annotations
 
-import re
+from itertools import groupby
 from pathlib import Path
 
 import mido
 
+from devices.midi.ids import parse_midi_id
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
@@ -18,8 +19,7 @@ DEFAULT_TEMPO = 500_000  # µs per beat (120 bpm), the SMF default until a set_t
 EXPORT_TICKS_PER_BEAT = 10_000  # with 120 bpm one tick is exactly 50 µs
 MIDI_DEVICE = "midi"
 NRPN_MSB, NRPN_LSB, RPN_MSB, RPN_LSB, DATA_MSB, DATA_LSB = 99, 98, 101, 100, 6, 38
-CONTROL_ID = re.compile(r"ch(?P<ch>\d+)\.(?:(?P<cc14>cc14:)(?P<n14>\d+)|cc(?P<cc>\d+)|(?P<pk>nrpn|rpn)(?P<param>\d+)"
-                        r"|(?P<pb>pb)|note(?P<note>\d+))\Z")
+PARAM_SELECTS = (NRPN_MSB, NRPN_LSB, RPN_MSB, RPN_LSB)
 
 
 def midi_decoder(device: str, fourteen_bit_ccs=()):
@@ -51,6 +51,46 @@ def timed_messages(midi: mido.MidiFile, start_ns: int = 0):
             tempo = msg.tempo
 
 
+DATA_ENTRIES = (DATA_MSB, DATA_LSB, 96, 97)  # data entry MSB/LSB, increment, decrement
+
+
+def _cc_role(msg) -> tuple[int, str] | None:
+    """(channel, "select" | "data") for (N)RPN controller messages, else None."""
+    if msg.type != "control_change":
+        return None
+    if msg.control in PARAM_SELECTS:
+        return msg.channel, "select"
+    if msg.control in DATA_ENTRIES:
+        return msg.channel, "data"
+    return None
+
+
+def selects_first(timed) -> list:
+    """(t_ns, message) in file order, except that within one tick a channel whose data entry (6/38,
+    increments 96/97) comes before its parameter select (99/98/101/100) gets its selects moved in front:
+    many sequencers sort same-tick controllers by number, which puts the data before its select. A tick
+    that already selects before its data keeps file order; live input always keeps wire order."""
+    out = []
+    for _, group in groupby(timed, key=lambda tm: tm[0]):
+        group = list(group)
+        first: dict[tuple[int, str], int] = {}
+        for i, (_, msg) in enumerate(group):
+            role = _cc_role(msg)
+            if role is not None:
+                first.setdefault(role, i)
+        late = {ch for (ch, role), i in first.items()
+                if role == "data" and (ch, "select") in first and i < first[(ch, "select")]}
+        if late:
+            def rank(tm):
+                role = _cc_role(tm[1])
+                return 0 if role is not None and role[1] == "select" and role[0] in late else 1
+            selects = [tm for tm in group if rank(tm) == 0]
+            rest = [tm for tm in group if rank(tm) == 1]
+            group = selects + rest
+        out += group
+    return out
+
+
 def read_midi_file(path, device: str = MIDI_DEVICE, start_ns: int = 0) -> Take:
     """A standard MIDI file's controller automation as a Take (device alias `device`)."""
     path = Path(path)
@@ -60,7 +100,7 @@ def read_midi_file(path, device: str = MIDI_DEVICE, start_ns: int = 0) -> Take:
         raise FasError(f"{path}: no such MIDI file") from None
     except (OSError, EOFError, ValueError, KeyError, IndexError) as exc:
         raise FasError(f"{path}: not a readable standard MIDI file ({exc})") from None
-    timed = list(timed_messages(midi, start_ns))
+    timed = selects_first(timed_messages(midi, start_ns))
     fourteen = find_fourteen_bit(m for _, m in timed)
     decoder = midi_decoder(device, (cc for _, cc in fourteen))
     events = merge_pairs([e for t, m in timed if not m.is_meta for e in decoder.feed_message(m, t)])
@@ -90,35 +130,31 @@ def merge_pairs(events: list[ControlEvent]) -> list[ControlEvent]:
 
 
 def is_midi_control(control: str) -> bool:
-    return CONTROL_ID.match(control) is not None
+    return parse_midi_id(control) is not None
 
 
 def event_messages(event: ControlEvent) -> list[mido.Message]:
     """The MIDI messages that make `event` (from its raw value), or [] for a non-MIDI control."""
-    m = CONTROL_ID.match(event.control)
-    if m is None:
+    cid = parse_midi_id(event.control)
+    if cid is None:
         return []
-    ch = int(m["ch"]) - 1
-    if not 0 <= ch < 16:
-        return []
-    if m["cc"] is not None:
-        return [mido.Message("control_change", channel=ch, control=int(m["cc"]), value=_raw(event, 127))]
-    if m["n14"] is not None:
+    ch, n = cid.channel - 1, cid.number
+    if cid.kind == "cc":
+        return [mido.Message("control_change", channel=ch, control=n, value=_raw(event, 127))]
+    if cid.kind == "cc14":
         raw = _raw(event, 16383)
-        n = int(m["n14"])
         return [mido.Message("control_change", channel=ch, control=n, value=raw >> 7),
                 mido.Message("control_change", channel=ch, control=n + 32, value=raw & 0x7F)]
-    if m["pk"] is not None:
-        p, raw = int(m["param"]), _raw(event, 16383)
-        select_msb, select_lsb = (NRPN_MSB, NRPN_LSB) if m["pk"] == "nrpn" else (RPN_MSB, RPN_LSB)
+    if cid.kind in ("nrpn", "rpn"):
+        raw = _raw(event, 16383)
+        select_msb, select_lsb = (NRPN_MSB, NRPN_LSB) if cid.kind == "nrpn" else (RPN_MSB, RPN_LSB)
         return [mido.Message("control_change", channel=ch, control=c, value=v)
-                for c, v in ((select_msb, p >> 7), (select_lsb, p & 0x7F), (DATA_MSB, raw >> 7), (DATA_LSB, raw & 0x7F))]
-    if m["pb"] is not None:
+                for c, v in ((select_msb, n >> 7), (select_lsb, n & 0x7F), (DATA_MSB, raw >> 7), (DATA_LSB, raw & 0x7F))]
+    if cid.kind == "pb":
         return [mido.Message("pitchwheel", channel=ch, pitch=_raw(event, 16383) - 8192)]
-    note = int(m["note"])
     if event.value > 0:
-        return [mido.Message("note_on", channel=ch, note=note, velocity=max(1, _raw(event, 127)))]
-    return [mido.Message("note_off", channel=ch, note=note, velocity=0)]
+        return [mido.Message("note_on", channel=ch, note=n, velocity=max(1, _raw(event, 127)))]
+    return [mido.Message("note_off", channel=ch, note=n, velocity=0)]
 
 
 def _raw(event: ControlEvent, top: int) -> int:

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from devices.midi.ids import parse_midi_id
 from fas_control.errors import ConfigError, ConfigErrors, FasError
 
 from .curves import CURVE_NAMES
@@ -29,7 +30,6 @@ BINDING_KEYS = ("control", "target", "in_layer", "input", "raw", "output", "curv
 VALUE_KEYS = ("input", "raw", "output", "curve", "gamma", "deadband", "hysteresis", "smoothing", "takeover",
               "tolerance", "step")
 SMOOTHING_KEYS = ("min_cutoff", "beta", "d_cutoff", "rate")
-MIDI_ID = re.compile(r"^ch([1-9]|1[0-6])\.(cc\d{1,3}|cc14:\d{1,2}|nrpn\d{1,5}|pb|note\d{1,3})$")
 
 
 @dataclass(frozen=True)
@@ -401,12 +401,15 @@ def _load_binding(item, where, label, devices, profile_controls, problems: _Prob
             control, kind = controls[control]
         elif control in ids:
             kind = ids[control]
-        elif not MIDI_ID.match(control):
+        elif parse_midi_id(control) is None:
             hint = difflib.get_close_matches(control, list(controls), 1)
             problems.add(where + ("control",), f"{label}: control",
                          f"unknown control {control!r} in profile {devices[alias].profile!r}"
                          + (f" (did you mean {hint[0]!r}?)" if hint else ""))
             control_ok = False
+    midi_id = parse_midi_id(control)
+    if midi_id is not None:
+        control = str(midi_id)  # the form the decoder emits (ch01.cc7 -> ch1.cc7)
     if target_text is None:
         problems.add(where, f"{label}: target", "missing")
         return None
