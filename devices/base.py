@@ -1,11 +1,16 @@
-"""The device interface and the scheme registry (`midi:`, `hid:`, `serial:`, `sim:`).
+"""The device interface and the scheme registry (`midi:`, `hid:`, `serial:`, `sim:`, ...).
 
-A spec is `scheme:rest?key=value&...`, the way pyserial names ports by URL. Each scheme has a
-handler module that is imported on first use and calls `register_scheme`.
+A spec is `scheme:rest?key=value&...`, the way pyserial names ports by URL. A scheme registers itself:
+its module calls `register_scheme` when imported. Modules are found, on the first lookup of a scheme not
+yet registered, by importing the modules of the `devices` and `sim` packages in turn and then the
+`fas_control.device_schemes` entry points (so a new input is one new file, with no table to edit).
 """
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
+import logging
+import pkgutil
 import threading
 from dataclasses import dataclass, field
 from typing import Callable
@@ -16,14 +21,11 @@ from fas_control.events import ControlEvent
 
 Emit = Callable[[ControlEvent], None]
 
-# scheme -> module that registers it when imported
-SCHEME_MODULES = {
-    "midi": "devices.midi",
-    "hid": "devices.hid",
-    "serial": "devices.serial",
-    "sim": "sim.specs",
-}
+SCHEME_PACKAGES = (__package__, "sim")  # searched for modules that call register_scheme
+ENTRY_POINT_GROUP = "fas_control.device_schemes"
 _FACTORIES: dict[str, Callable[..., "DeviceReader"]] = {}
+_searched: set[str] = set()  # modules and entry points already imported by the search
+log = logging.getLogger("fas_control.devices")
 
 
 @dataclass
@@ -52,6 +54,17 @@ class DeviceReader:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._emit: Emit | None = None
+        self._starters: list[Callable[[], None]] = []
+        self._closers: list[Callable[[], None]] = []
+
+    # --- hooks (a `sim:` spec starts and stops its simulated box with them) ---------------------
+    def add_starter(self, fn: Callable[[], None]) -> None:
+        """Call fn() each time the reader thread has started."""
+        self._starters.append(fn)
+
+    def add_closer(self, fn: Callable[[], None]) -> None:
+        """Call fn() once, after the reader has stopped."""
+        self._closers.append(fn)
 
     # --- the interface -------------------------------------------------------------------
     def start(self, emit: Emit) -> None:
@@ -60,13 +73,20 @@ class DeviceReader:
         self._stop.clear()
         self._thread = threading.Thread(target=self._run_safely, name=f"reader:{self.alias}", daemon=True)
         self._thread.start()
+        for fn in self._starters:
+            fn()
 
     def stop(self, timeout: float = 2.0) -> None:
-        """Stop the thread and release the device."""
+        """Stop the thread and release the device, then run the closers."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout)
         self._set_state("closed")
+        while self._closers:
+            try:
+                self._closers.pop()()
+            except Exception as exc:  # a twin that fails to stop must not stop the others
+                log.warning("%s: closing: %s", self.alias, exc)
 
     def status(self) -> DeviceStatus:
         with self._lock:
@@ -102,7 +122,7 @@ def parse_spec(spec: str) -> tuple[str, str, dict[str, str]]:
     """`serial:/dev/ttyACM0?baud=115200` -> ("serial", "/dev/ttyACM0", {"baud": "115200"})."""
     scheme, sep, rest = spec.partition(":")
     if not sep or not scheme:
-        raise FasError(f"device spec {spec!r}: expected scheme:... (one of {', '.join(SCHEME_MODULES)})")
+        raise FasError(f"device spec {spec!r}: expected scheme:... (one of {', '.join(known_schemes())})")
     target, _, query = rest.partition("?")
     return scheme.lower(), target, dict(parse_qsl(query, keep_blank_values=True))
 
@@ -112,11 +132,45 @@ def register_scheme(scheme: str, factory: Callable[..., DeviceReader]) -> None:
     _FACTORIES[scheme] = factory
 
 
+def _candidates():
+    """(key, importer) for every module of SCHEME_PACKAGES, then every entry point of the group."""
+    for package in SCHEME_PACKAGES:
+        try:
+            module = importlib.import_module(package)
+        except ImportError:
+            continue
+        for info in pkgutil.iter_modules(module.__path__, package + "."):
+            if not info.name.rpartition(".")[2].startswith("_"):
+                yield info.name, lambda name=info.name: importlib.import_module(name)
+    for entry in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        yield f"entry point {entry.name}", entry.load
+
+
+def _search(scheme: str | None = None) -> None:
+    """Import candidate modules until `scheme` is registered (all of them when None)."""
+    for key, load in _candidates():
+        if scheme is not None and scheme in _FACTORIES:
+            return
+        if key in _searched:
+            continue
+        _searched.add(key)
+        try:
+            load()
+        except Exception as exc:  # a module whose library is missing only loses its own scheme
+            log.debug("device scheme search: %s: %s", key, exc)
+
+
+def known_schemes() -> list[str]:
+    """Every registered scheme, after importing all candidate modules."""
+    _search()
+    return sorted(_FACTORIES)
+
+
 def open_device(spec: str, alias: str | None = None) -> DeviceReader:
     """The reader for a spec; `sim:` specs create the simulated box and return the real reader on it."""
     scheme, target, options = parse_spec(spec)
     if scheme not in _FACTORIES:
-        if scheme not in SCHEME_MODULES:
-            raise FasError(f"device spec {spec!r}: unknown scheme {scheme!r} (one of {', '.join(SCHEME_MODULES)})")
-        importlib.import_module(SCHEME_MODULES[scheme])
+        _search(scheme)
+        if scheme not in _FACTORIES:
+            raise FasError(f"device spec {spec!r}: unknown scheme {scheme!r} (one of {', '.join(known_schemes())})")
     return _FACTORIES[scheme](target, options, spec=spec, alias=alias)

@@ -280,35 +280,11 @@ class Backoff:
 
 
 class ReaderSupport:
-    """Mixin for DeviceReader subclasses: bad-input counting + rate-limited logging, and hooks run
-    by start() and stop() (a `sim:` spec starts and stops its simulated box with them)."""
+    """Mixin for DeviceReader subclasses: bad-input counting with rate-limited logging."""
 
     def _init_support(self) -> None:
-        self._closers: list = []
-        self._starters: list = []
         self._bad_log = BadInputLog(self.alias)
-
-    def add_closer(self, fn) -> None:
-        """Call fn() after the reader has stopped."""
-        self._closers.append(fn)
-
-    def add_starter(self, fn) -> None:
-        """Call fn() once the reader thread has started."""
-        self._starters.append(fn)
-
-    def start(self, emit) -> None:
-        super().start(emit)
-        for fn in self._starters:
-            fn()
 
     def _on_bad(self, kind: str, detail: str, n: int = 1) -> None:
         self._count(kind, n)
         self._bad_log.report(kind, detail)
-
-    def stop(self, timeout: float = 2.0) -> None:
-        super().stop(timeout)
-        while self._closers:
-            try:
-                self._closers.pop()()
-            except Exception as exc:  # a twin that fails to stop must not stop the others
-                LOG.warning("%s: closing: %s", self.alias, exc)

@@ -330,13 +330,7 @@ def sim_reader(options: dict[str, str], spec: str | None = None, alias: str | No
     elif script not in ("none", ""):
         box.close()
         raise FasError(f"sim:midi script={script!r}: expected sweep or none")
-    stop = reader.stop
-
-    def stop_and_close(timeout: float = 2.0) -> None:
-        stop(timeout)
-        box.close()
-
-    reader.stop = stop_and_close
+    reader.add_closer(box.close)
     return reader
 
 

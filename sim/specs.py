@@ -82,13 +82,7 @@ def open_sim_midi(options: dict, spec: str, alias: str | None):
         axes, buttons = [f"ch1.cc{n}" for n in range(8)], [f"ch1.note{36 + n}" for n in range(8)]
     script = named.build(axes, buttons)
     script = type(script)([item for item in script.items if not isinstance(item, BadReport)])
-    start = reader.start
-
-    def start_and_play(emit) -> None:
-        start(emit)
-        box.play(script, loop=named.loop)
-
-    reader.start = start_and_play
+    reader.add_starter(lambda: box.play(script, loop=named.loop))
     return reader
 
 

@@ -65,6 +65,28 @@ def test_fourteen_bit_cc_and_nrpn(tmp_path):
     assert take.events[1].value == ((64 << 7) | 5) / 16383
 
 
+def test_daw_sorted_nrpn_ticks_apply_the_select_before_its_data(tmp_path):
+    """A sequencer that sorts same-tick CCs by number writes CC6, CC38, CC98, CC99: data before select.
+    Read in file order, every value lands on the previous parameter and two curves swap."""
+    cc = lambda c, v, t=0, ch=0: mido.Message("control_change", channel=ch, control=c, value=v, time=t)
+    msgs = []
+    for k in range(4):  # two NRPN curves, 1 and 2, alternating ticks; ch2 sends CC7 in the same tick
+        param = 1 + k % 2
+        msgs += [cc(6, 10 * param + k, 0 if not msgs else 10), cc(38, 0), cc(98, param), cc(99, 0),
+                 cc(7, k, 0, 1)]
+    take = read_midi_file(_file_with(tmp_path, msgs))
+    nrpn = [(e.control, e.raw >> 7) for e in take.events if "nrpn" in e.control]
+    assert nrpn == [("ch1.nrpn1", 10), ("ch1.nrpn2", 21), ("ch1.nrpn1", 12), ("ch1.nrpn2", 23)]
+    assert [e.raw for e in take.events if e.control == "ch2.cc7"] == [0, 1, 2, 3]
+
+
+def test_nrpn_ticks_that_select_first_keep_file_order(tmp_path):
+    cc = lambda c, v, t=0: mido.Message("control_change", channel=0, control=c, value=v, time=t)
+    msgs = [cc(99, 0), cc(98, 1), cc(6, 5), cc(38, 0), cc(99, 0), cc(98, 2), cc(6, 7), cc(38, 0)]  # one tick
+    take = read_midi_file(_file_with(tmp_path, msgs))
+    assert [(e.control, e.raw >> 7) for e in take.events] == [("ch1.nrpn1", 5), ("ch1.nrpn2", 7)]
+
+
 def test_pitch_bend_notes_and_rpn_decode_like_a_port(tmp_path):
     msgs = [mido.Message("pitchwheel", channel=15, pitch=-8192, time=0),
             mido.Message("pitchwheel", pitch=8191, time=10),

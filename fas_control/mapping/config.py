@@ -212,12 +212,23 @@ def _profile_controls(profile: str) -> tuple[str, dict[str, tuple[str, str | Non
     return loaded.transport, {name: (spec.id, getattr(spec, "kind", None)) for name, spec in loaded.controls.items()}
 
 
+FILE_SCHEMES = {"openface": "openface", "midifile": "midi"}  # what take headers write for imported files
+
+
+def known_spec_schemes() -> list[str]:
+    """The device schemes (registered by the device layer) and the imported-file schemes."""
+    from devices.base import known_schemes
+    return sorted({*known_schemes(), *FILE_SCHEMES})
+
+
 def _spec_transport(spec: str) -> str | None:
-    """midi / hid / serial for a spec (`sim:midi` counts as midi); None for an unknown scheme."""
-    from devices.base import SCHEME_MODULES
+    """midi / hid / serial / openface for a spec (`sim:midi` and `midifile:` count as midi); None for an
+    unknown scheme."""
     scheme, _, rest = spec.partition(":")
     scheme = scheme.lower()
-    if scheme not in SCHEME_MODULES:
+    if scheme in FILE_SCHEMES:
+        return FILE_SCHEMES[scheme]
+    if scheme not in known_spec_schemes():
         return None
     return rest.partition("?")[0].lower() if scheme == "sim" else scheme
 
@@ -327,7 +338,7 @@ def _load_devices(table, problems: _Problems):
         transport = _spec_transport(spec)
         if transport is None:
             problems.add(where + ("spec",), f"{field}.spec",
-                         f"unknown scheme {spec.partition(':')[0]!r} (one of midi, hid, serial, sim)")
+                         f"unknown scheme {spec.partition(':')[0]!r} (one of {', '.join(known_spec_schemes())})")
             continue
         if profile is None:
             profile = _spec_profile(spec)
