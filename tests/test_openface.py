@@ -124,3 +124,56 @@ def test_export_command_writes_openface_csv_from_an_openface_source(tmp_path, fi
     for k in (0, 100, 489):
         assert rows[k][col["timestamp"]] == source_rows[k][src["timestamp"]]
         assert float(rows[k][col["AU12_r"]]) == pytest.approx(float(source_rows[k][src["AU12_r"]]), abs=1e-3)
+
+
+def _prescaled(tmp_path, divide_by=5.0):
+    """An OpenFace-shaped CSV whose AUxx_r columns were divided by 5 (as FACSvatar's filter writes)."""
+    header = ["frame", "timestamp", "confidence", "success", "AU01_r", "AU06_r", "AU12_r", "AU26_r"]
+    rows = [[k + 1, f"{k * 0.04:.3f}", 0.98, 1, *(round(v * k / 10 / divide_by, 3) for v in (2.0, 3.5, 5.0, 1.5))]
+            for k in range(11)]
+    _write_csv(tmp_path / "scaled.csv", header, rows)
+    return tmp_path / "scaled.csv"
+
+
+def test_prescaled_file_is_detected_and_said_once(tmp_path):
+    take = read_openface(_prescaled(tmp_path))
+    last = {e.control: e.value for e in take.events}
+    assert last["AU12"] == pytest.approx(1.0) and last["AU06"] == pytest.approx(0.7)  # was 0.2 and 0.14
+    notes = [p for p in take.problems if "already scaled" in p]
+    assert len(notes) == 1 and "4 AUs move" in notes[0] and "--openface-scale 5" in notes[0]
+    assert take.header["source"]["scale"] == 1
+
+
+def test_openface_scale_sets_it(tmp_path):
+    forced = read_openface(_prescaled(tmp_path), scale=5)
+    assert max(e.value for e in forced.events) == pytest.approx(0.2)
+    assert not any("already scaled" in p for p in forced.problems)
+    normal = read_openface(_prescaled(tmp_path, divide_by=1.0))  # intensities up to 5: OpenFace's own scale
+    assert max(e.value for e in normal.events) == pytest.approx(1.0) and normal.problems == []
+    with pytest.raises(FasError, match="scale 3: expected 1 or 5"):
+        read_openface(_prescaled(tmp_path), scale=3)
+
+
+def test_one_quiet_au_is_not_mistaken_for_a_prescaled_file(tmp_path):
+    _write_csv(tmp_path / "q.csv", ["timestamp", "AU12_r"], [["0.0", 0.5], ["0.5", 0.8]], sep=",")
+    assert [e.value for e in read_openface(tmp_path / "q.csv").events] == [pytest.approx(0.1), pytest.approx(0.16)]
+
+
+def test_replay_command_takes_openface_scale(tmp_path, capsys):
+    from fas_control.cli import main
+
+    path = _prescaled(tmp_path)
+    assert main(["replay", str(path), "--openface-scale", "5", "--out", str(tmp_path / "f"), "--fps", "5",
+                 "--size", "64", "--quiet"]) == 0
+    assert main(["replay", str(path), "--out", str(tmp_path / "g"), "--fps", "5", "--size", "64"]) == 0
+    assert "already scaled" in capsys.readouterr().err
+
+
+def test_a_mapping_accepts_the_openface_scheme_take_headers_write(tmp_path):
+    from fas_control.mapping import parse_mapping
+
+    (alias, spec), = read_openface(_prescaled(tmp_path)).header["devices"].items()
+    assert spec == "openface:scaled.csv"
+    mapping = parse_mapping(f'[devices]\n{alias} = {{ spec = "{spec}" }}\n'
+                            f'[[binding]]\ncontrol = "{alias}.AU12"\ntarget = "AU12"\n', "m.toml")
+    assert mapping.devices[alias].spec == spec  # was: unknown scheme 'openface'

@@ -22,6 +22,9 @@ def add_arguments(p):
                    "(default there: exactly the frames the live loop computed, from its frame marks)")
     p.add_argument("--out", metavar="FILE", help="render offline, as fast as possible, to an MP4 or a PNG folder")
     p.add_argument("--device", default="midi", help="device alias for the events of a .mid file (default midi)")
+    p.add_argument("--openface-scale", type=int, choices=(1, 5), metavar="1|5",
+                   help="top of an OpenFace CSV's intensity scale: 5 as OpenFace writes, 1 if already divided "
+                        "by 5 (default: detected)")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--window", action="store_true", help="real time: show a desktop window")
     out.add_argument("--preview", type=int, metavar="PORT", help="real time: browser preview on PORT")
@@ -37,7 +40,11 @@ def _load(args):
     from fas_control.logs import read_source
     from fas_control.logs.replay import build_pipeline
 
-    take = read_source(args.log, device=args.device)
+    if args.openface_scale and str(args.log).lower().endswith(".csv"):
+        from fas_control.logs.openface import read_openface
+        take = read_openface(args.log, scale=args.openface_scale)
+    else:
+        take = read_source(args.log, device=args.device)
     with warnings.catch_warnings():
         if args.quiet:  # the emotion presets' missing-AU warnings are notes too
             warnings.simplefilter("ignore")

@@ -1,4 +1,9 @@
-"""OpenFace 2.0 CSV as a replay source: AU intensities (0-5) become events AUnn = intensity/5."""
+"""OpenFace 2.0 CSV as a replay source: AU intensities (0-5) become events AUnn = intensity/5.
+
+Some tools (FACSvatar's filter among them) divide the `AUxx_r` columns by 5 but keep the names. A file
+whose intensities never exceed 1 while several AUs move is read as already scaled (one line says so);
+`scale=1` or `scale=5` (`--openface-scale`) sets it.
+"""
 from __future__ import annotations
 
 import csv
@@ -16,6 +21,8 @@ OPENFACE_DEVICE = "openface"
 DEFAULT_MIN_CONFIDENCE = 0.75  # OpenFace's own tracking is unreliable below about this
 _AU_COLUMN = re.compile(r"AU(\d+)(_r)?\Z")
 NS_PER_S = 1_000_000_000
+SCALES = (1, 5)  # the top of the file's intensity scale: 5 for OpenFace, 1 for pre-scaled files
+ACTIVE_AUS_FOR_DETECTION = 3  # AUs that must move before "nothing above 1" means the file is pre-scaled
 
 
 def au_control(number: int) -> str:
@@ -37,8 +44,10 @@ def au_columns(columns: list[str]) -> dict[int, int]:
 
 
 def read_openface(path, known_aus=None, min_confidence: float = DEFAULT_MIN_CONFIDENCE,
-                  device: str = OPENFACE_DEVICE, fps: float = 30.0) -> Take:
+                  device: str = OPENFACE_DEVICE, fps: float = 30.0, scale: int | None = None) -> Take:
     """An OpenFace CSV (raw, `", "`-separated, or cleaned) as a Take of AU events.
+
+    scale: the top of the file's intensity scale, 5 (OpenFace) or 1 (pre-scaled); None detects it.
 
     Frames with success 0 or confidence below min_confidence hold the last good values (no events).
     AUs not in known_aus (a set of AU numbers; None = keep all) are reported once and dropped.
@@ -99,20 +108,36 @@ def read_openface(path, known_aus=None, min_confidence: float = DEFAULT_MIN_CONF
                 continue
             if last.get(n) != intensity:
                 last[n] = intensity
-                events.append(ControlEvent(t_ns, device, au_control(n), intensity,
-                                           min(1.0, max(0.0, intensity / 5.0)), ABS))
+                events.append(ControlEvent(t_ns, device, au_control(n), intensity, intensity, ABS))
     if held:
         problems.append(f"{path}: {held} frames with success 0 or confidence < {min_confidence} "
                         f"held the last good values")
     if bad_cells:
         problems.append(f"{path}: {bad_cells} AU cells were not numbers and held their last values")
+    if scale is not None and scale not in SCALES:
+        raise FasError(f"{path}: OpenFace scale {scale!r}: expected 1 or 5")
+    detected = detect_scale(events) if scale is None else scale
+    if scale is None and detected == 1:
+        active = len({e.control for e in events if e.raw > 0})
+        problems.append(f"{path}: no AU intensity above 1 while {active} AUs move: read as already scaled to "
+                        f"0-1 (as FACSvatar writes); --openface-scale 5 reads it as OpenFace's 0-5")
+    events = [ControlEvent(e.t_ns, e.device, e.control, e.raw, min(1.0, max(0.0, e.raw / detected)), ABS)
+              for e in events]
     start = 0 if first_ns is None else min(0, first_ns)
     extra = {"fps": video_fps(frame_times)} if len(frame_times) > 1 else {}
     header = make_header(devices={device: f"openface:{path.name}"}, face=None, start_ns=start, **extra,
                          source={"kind": "openface", "path": str(path), "aus": sorted(used),
-                                 "min_confidence": min_confidence})
+                                 "min_confidence": min_confidence, "scale": detected})
     records = [{"type": END, "t_ns": t_ns}] if t_ns is not None else []
     return Take(header, events, records, problems, path)
+
+
+def detect_scale(events: list[ControlEvent]) -> int:
+    """1 when no intensity exceeds 1 while at least ACTIVE_AUS_FOR_DETECTION AUs are active, else 5."""
+    active = {e.control for e in events if e.raw > 0}
+    if len(active) >= ACTIVE_AUS_FOR_DETECTION and max(e.raw for e in events) <= 1.0:
+        return 1
+    return 5
 
 
 def video_fps(frame_times: list[int]) -> float | None:
