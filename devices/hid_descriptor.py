@@ -4,11 +4,16 @@ The parser follows the HID 1.11 spec (section 6.2.2: short and long items, globa
 Push/Pop, local usages and usage ranges, extended 32-bit usages). The layout keeps only what we
 read: variable (non-array) input fields of the Generic Desktop axes (X Y Z Rx Ry Rz Slider Dial
 Wheel), Simulation rudder/throttle, and the Button page.
+
+Names are unique per report: `x`, `y`, a second `x` in the same report is `x2`, a second Button 1 in
+another input item of the same report `button1_2`. When more than one report carries fields (composite
+devices: two mice in one descriptor, a touchpad's touch and mouse reports) every name is qualified by its
+report id, `r1.x`, `r2.button1`, so each field is reachable.
 """
 from __future__ import annotations
 
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from fas_control.events import ABS, BUTTON, REL, ControlEvent
 
@@ -121,7 +126,7 @@ def parse_descriptor(data: bytes) -> HidLayout:
     depth = 0
     bits: dict = {}  # report id -> bits so far (the id byte included)
     fields: dict = {}
-    seen: Counter = Counter()
+    seen: dict = {}  # report id -> Counter of names given so far
 
     def full_usage(size: int, value: int) -> int:
         return value if size == 4 else (g.usage_page << 16) | value
@@ -179,6 +184,8 @@ def parse_descriptor(data: bytes) -> HidLayout:
             # designators, strings, delimiters: not needed
         else:
             raise DescriptorError(f"reserved item type at byte {at}")
+    if sum(1 for found in fields.values() if found) > 1:  # composite: qualify every name by its report
+        fields = {rid: [replace(f, control=f"r{rid}.{f.control}") for f in found] for rid, found in fields.items()}
     reports = {rid: HidReport(rid, (n + 7) // 8, tuple(fields[rid])) for rid, n in bits.items() if n > (8 if rid else 0)}
     if not reports:
         raise DescriptorError("HID report descriptor has no input reports")
@@ -187,7 +194,7 @@ def parse_descriptor(data: bytes) -> HidLayout:
     return HidLayout(reports)
 
 
-def _add_input(g: _Globals, flags: int, usages: list[int], bits: dict, fields: dict, seen: Counter, at: int):
+def _add_input(g: _Globals, flags: int, usages: list[int], bits: dict, fields: dict, seen: dict, at: int):
     """One Input main item: advance its report's bit count and record the fields we read."""
     rid = g.report_id
     start = bits.setdefault(rid, 8 if rid is not None else 0)
@@ -200,21 +207,26 @@ def _add_input(g: _Globals, flags: int, usages: list[int], bits: dict, fields: d
         return  # constant (padding), array, no usage, or wider than we read
     lo = g.logical_min
     hi = g.logical_max if lo < 0 or g.logical_max >= 0 else g.logical_max_unsigned  # Linux reads it so too
+    names = seen.setdefault(rid, Counter())
     for k in range(g.report_count):
         usage = usages[min(k, len(usages) - 1)]  # the last usage repeats for the remaining fields
-        field = _field(usage, flags, start + k * g.report_size, g.report_size, lo, hi, seen)
+        repeat = k >= len(usages)
+        field = _field(usage, flags, start + k * g.report_size, g.report_size, lo, hi, names, repeat)
         if field is not None:
             fields[rid].append(field)
 
 
-def _field(usage: int, flags: int, offset: int, size: int, lo: int, hi: int, seen: Counter) -> HidField | None:
-    """One variable input field -> HidField, or None for usages we do not read."""
+def _field(usage: int, flags: int, offset: int, size: int, lo: int, hi: int, seen: Counter,
+           repeat: bool = False) -> HidField | None:
+    """One variable input field -> HidField, or None for usages we do not read. `seen` counts the names
+    given in this report; `repeat` marks the last usage repeated for the item's remaining fields."""
     page, number = usage >> 16, usage & 0xFFFF
     if page == BUTTON_PAGE and number > 0:
-        name, kind = f"button{number}", BUTTON
-        if seen[name]:
+        base, kind = f"button{number}", BUTTON
+        if repeat:
             return None  # a repeated last usage (fewer usages than fields): one button, once
-        seen[name] += 1
+        seen[base] += 1
+        name = base if seen[base] == 1 else f"{base}_{seen[base]}"
     elif (page, number) in AXIS_NAMES:
         base = AXIS_NAMES[(page, number)]
         seen[base] += 1
