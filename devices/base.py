@@ -118,6 +118,29 @@ class DeviceReader:
             self._status.state, self._status.detail = state, detail
 
 
+class StatusReporter:
+    """Says why a device is missing: one line per reader when its state or reason changes
+    (`nano: retrying: no ALSA MIDI port matching 'nanoKONTROL2' (ports: none); retrying`), so a
+    missing box is explained once, and again when something about it changes. Counters are not news."""
+
+    def __init__(self, say: Callable[[str], None]):
+        self.say = say
+        self._last: dict[str, tuple[str, str]] = {}
+
+    def check(self, readers) -> list[str]:
+        """Look at each reader's status(); say and return the lines that changed."""
+        lines = []
+        for reader in readers:
+            status = reader.status()
+            now = (status.state, status.detail)
+            if self._last.get(status.alias) != now:
+                self._last[status.alias] = now
+                lines.append(f"{status.alias}: {status.state}" + (f": {status.detail}" if status.detail else ""))
+        for line in lines:
+            self.say(line)
+        return lines
+
+
 def parse_spec(spec: str) -> tuple[str, str, dict[str, str]]:
     """`serial:/dev/ttyACM0?baud=115200` -> ("serial", "/dev/ttyACM0", {"baud": "115200"})."""
     scheme, sep, rest = spec.partition(":")

@@ -70,8 +70,10 @@ class MidiReader(DeviceReader):
             while not stop.is_set():
                 stack_down = False
                 try:
-                    name = self._find(self._backend.port_names())
-                    problem = None if name else f"no {API_LABELS[self.api]} MIDI port matching {self.port!r}; retrying"
+                    names = self._backend.port_names()
+                    name = self._find(names)
+                    problem = None if name else (f"no {API_LABELS[self.api]} MIDI port matching {self.port!r} "
+                                                 f"(ports: {', '.join(names) or 'none'}); retrying")
                 except Exception as exc:
                     name, stack_down = None, True
                     problem = f"{API_LABELS[self.api]} unavailable ({_exc_line(exc)}); retrying"

@@ -3,10 +3,12 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 
 from ..errors import FasError
 from ..facs.faces import face_kind, library_path_for, load_deformer
 from ..facs.library import AUEntry, check_au_number, load_library
+from ..paths import writable_config
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -88,6 +90,10 @@ def run(args) -> int:
 
     path = library_path_for(args.library, args.face)
     command = args.au_command
+    if command in ("set", "record", "delete"):  # the user's copy, never the install tree
+        path, note = writable_config(path, chosen_by_default=args.library is None)
+        if note:
+            print(f"au: {note}", file=sys.stderr)
     if command == "list":
         library = load_library(path)
         print(f"# {path} (rig {library.rig}, {len(library.aus)} AUs)")

@@ -1,7 +1,10 @@
 """Bind the next control you move to a target, writing it into a mapping file (MIDI learn)."""
 from __future__ import annotations
 
+import sys
+
 from fas_control.mapping.learn import DEFAULT_THRESHOLD, learn
+from fas_control.paths import writable_config
 
 
 def add_arguments(parser) -> None:
@@ -18,7 +21,11 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    mapping, note = writable_config(args.mapping)  # never into the install tree
+    if note:
+        print(f"learn: {note}", file=sys.stderr)
     print(f"move the control for {args.target} on {args.device} ...", flush=True)
-    print(learn(args.device, args.mapping, args.target, alias=args.alias, timeout_s=args.timeout,
-                threshold=args.threshold, calibrate_s=args.calibrate))
+    print(learn(args.device, mapping, args.target, alias=args.alias, timeout_s=args.timeout,
+                threshold=args.threshold, calibrate_s=args.calibrate,
+                say=lambda line: print(f"learn: {line}", file=sys.stderr, flush=True)))
     return 0

@@ -10,7 +10,7 @@ from typing import Callable
 
 import tomlkit
 
-from fas_control.errors import FasError
+from fas_control.errors import ConfigErrors, FasError
 from fas_control.events import BUTTON, REL, ControlEvent
 
 from .config import parse_mapping, parse_target
@@ -37,19 +37,29 @@ class MoveDetector:
 
 
 def wait_for_control(reader, timeout_s: float, threshold: float = DEFAULT_THRESHOLD,
-                     calibrate_s: float = 0.0) -> tuple[ControlEvent, tuple[float, float] | None]:
+                     calibrate_s: float = 0.0, say: Callable[[str], None] | None = None
+                     ) -> tuple[ControlEvent, tuple[float, float] | None]:
     """Start `reader`, return the first deliberately moved control's event (and, with calibrate_s,
-    the raw min/max seen on it during that many further seconds); stops the reader."""
+    the raw min/max seen on it during that many further seconds); stops the reader. While waiting, `say`
+    gets the device's state and reason whenever they change (a missing port, the list of ports)."""
+    from devices.base import StatusReporter
+
     events: queue.Queue[ControlEvent] = queue.Queue()
     detector = MoveDetector(threshold)
     seen: dict[tuple[str, str], tuple[float, float]] = {}   # raw min/max per control so far
+    reporter = StatusReporter(say or (lambda line: None))
     reader.start(events.put)
     try:
         deadline = time.monotonic() + timeout_s
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
+                status = reader.status()
+                if status.state != "connected":  # the box never came: say why, not "nothing moved"
+                    raise FasError(f"learn: {reader.spec}: {status.state}"
+                                   + (f": {status.detail}" if status.detail else "") + f" (waited {timeout_s:g} s)")
                 raise FasError(f"learn: no control moved on {reader.spec} within {timeout_s:g} s")
+            reporter.check([reader])
             try:
                 event = events.get(timeout=min(left, 0.1))
             except queue.Empty:
@@ -89,9 +99,11 @@ def _spec_profile(spec: str) -> str | None:
 
 
 def write_binding(mapping_path, alias: str, spec: str, control_id: str, target: str,
-                  profile: str | None = None, raw_range: tuple[float, float] | None = None) -> str:
+                  profile: str | None = None, raw_range: tuple[float, float] | None = None,
+                  known=(None, None, None)) -> str:
     """Bind alias.control to target in the mapping file (created if missing), keeping its comments and
-    layout; a control already bound (outside layers) gets the new target. Returns the control as written."""
+    layout; a control already bound (outside layers) gets the new target. `known` (muscles, AUs, emotions)
+    are checked as `live` checks them. Returns the control as written."""
     parse_target(target)  # ValueError on a bad target, before touching anything
     path = Path(mapping_path)
     text = path.read_text(encoding="utf-8") if path.exists() else ""
@@ -133,7 +145,7 @@ def write_binding(mapping_path, alias: str, spec: str, control_id: str, target: 
             del table["input"]
         table["raw"] = [raw_range[0], raw_range[1]]
     new_text = tomlkit.dumps(doc)
-    parse_mapping(new_text, path)   # refuse to write a file that would not load
+    parse_mapping(new_text, path, *known)   # refuse to write a file that live would not load
     _atomic_write(path, new_text)
     return written
 
@@ -169,14 +181,36 @@ def resolve_device(device: str, mapping_path, alias: str | None) -> tuple[str, s
         base = device.split(":", 1)[0]
         alias = base if base not in entries else next(f"{base}{i}" for i in range(2, 100) if f"{base}{i}" not in entries)
     if alias in entries and entries[alias][0] != device:
-        raise FasError(f"learn: alias {alias!r} already names {entries[alias][0]!r} in {path}; pick another --alias")
+        if device.split(":", 1)[0].lower() == "sim":  # a simulated box stands in for the alias's real one
+            spec, profile = entries[alias]
+            return alias, device, profile or (_spec_profile(spec) if ":" in spec else None)
+        raise FasError(f"learn: alias {alias!r} already names {entries[alias][0]!r} in {path}; pick another --alias "
+                       f"(a sim: device may stand in for it)")
     spec, profile = entries.get(alias, (device, None))
     return alias, spec, profile
 
 
+def mapping_names(mapping_path):
+    """(muscles, AU numbers, emotions) that `live` will check the mapping against: its face's."""
+    from .config import names_for_face
+
+    path = Path(mapping_path)
+    face = tomlkit.parse(path.read_text(encoding="utf-8")).get("face") if path.exists() else None
+    return names_for_face(str(face) if isinstance(face, str) else "default")
+
+
+def check_target(target: str, names) -> None:
+    """FasError when `live` would refuse the target: an AU, muscle or emotion the face lacks."""
+    probe = f'[devices]\nx = {{ spec = "sim:midi" }}\n[[binding]]\ncontrol = "x.ch1.cc0"\ntarget = "{target}"\n'
+    try:
+        parse_mapping(probe, "--target", *names)
+    except ConfigErrors as exc:
+        raise FasError(f"learn: --target {target}: {exc.errors[0].message}") from None
+
+
 def learn(device: str, mapping_path, target: str, alias: str | None = None, timeout_s: float = 30.0,
           threshold: float = DEFAULT_THRESHOLD, calibrate_s: float = 0.0,
-          open_device: Callable | None = None) -> str:
+          open_device: Callable | None = None, say: Callable[[str], None] | None = None) -> str:
     """Wait for the next control moved on `device` and bind it to `target`; returns `bound A.C -> T`."""
     try:
         parse_target(target)
@@ -184,10 +218,12 @@ def learn(device: str, mapping_path, target: str, alias: str | None = None, time
         raise FasError(f"learn: --target: {exc}") from None
     if open_device is None:
         from devices import open_device
+    names = mapping_names(mapping_path)
+    check_target(target, names)  # before waiting: live would refuse it
     alias, spec, profile = resolve_device(device, mapping_path, alias)
     open_spec = spec if not profile or "profile=" in spec else f"{spec}{'&' if '?' in spec else '?'}profile={profile}"
     reader = open_device(open_spec, alias)
-    event, raw_range = wait_for_control(reader, timeout_s, threshold, calibrate_s)
-    written = write_binding(mapping_path, alias, spec, event.control, target, profile, raw_range)
+    event, raw_range = wait_for_control(reader, timeout_s, threshold, calibrate_s, say)
+    written = write_binding(mapping_path, alias, spec, event.control, target, profile, raw_range, names)
     extra = f" (raw {raw_range[0]:g}..{raw_range[1]:g})" if raw_range else ""
     return f"bound {written} -> {target}{extra}"

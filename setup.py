@@ -1,0 +1,14 @@
+"""Packaging glue pyproject.toml cannot say: the top-level `configs/` folder ships in the wheel as the
+package data `fas_control/configs/` (read through importlib.resources, fas_control/paths.py), and the
+device profiles' TOML files ship with `devices.profiles`. Metadata and dependencies: pyproject.toml."""
+from setuptools import find_namespace_packages, find_packages, setup
+
+CONFIGS = ["fas_control.configs"] + [f"fas_control.configs.{p}" for p in find_namespace_packages("configs")]
+
+setup(
+    packages=find_packages(include=["fas_control*", "devices*", "sim*"]) + CONFIGS,
+    package_dir={"fas_control.configs": "configs"},
+    package_data={**{p: ["*.toml", "*.md"] for p in CONFIGS}, "devices.profiles": ["*.toml"],
+                  "devices": ["firmware/*/*.ino"]},
+    include_package_data=False,
+)
