@@ -11,6 +11,12 @@ WATERS_DIR = SHARED / "waters-geoface"
 FIXTURES = SHARED / "fixtures"
 TEST_OUTPUT = REPO / "test-output"
 
+# The user's own configs folder (fas_control/paths.py) must not change what the tests read or write.
+import os  # noqa: E402
+import tempfile  # noqa: E402
+
+os.environ["FAS_CONTROL_CONFIGS"] = tempfile.mkdtemp(prefix="fas-control-test-configs-")
+
 
 @pytest.fixture(scope="session")
 def waters_dir() -> Path:
