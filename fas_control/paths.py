@@ -68,3 +68,20 @@ def writable_config(path: Path, chosen_by_default: bool = False) -> tuple[Path, 
         if resolved.exists():
             shutil.copy2(resolved, target)
     return target, f"writing your copy {target} (the shipped file stays as installed; {USER_CONFIGS_ENV} moves it)"
+
+
+def unused_path(path) -> tuple[Path, str | None]:
+    """`path` if neither it nor its `.gz` exists, else the first free `NAME-2.EXT`, `NAME-3.EXT`, ...,
+    with a line saying so (a take is never overwritten)."""
+    path = Path(path)
+
+    def taken(p: Path) -> bool:
+        return p.exists() or p.with_name(p.name + ".gz").exists()
+
+    if not taken(path):
+        return path, None
+    name, dot, ext = path.name.partition(".")
+    n = 2
+    while taken(candidate := path.with_name(f"{name}-{n}{dot}{ext}")):
+        n += 1
+    return candidate, f"{path} exists; recording to {candidate} instead"

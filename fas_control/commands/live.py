@@ -13,7 +13,9 @@ def add_arguments(p):
     p.add_argument("--resolution", type=int, help="default-face vertex count")
     p.add_argument("--rig", help="rig file (for mesh: faces)")
     p.add_argument("--library", help="AU library (default: configs/au/<face>.toml)")
-    p.add_argument("--record", metavar="LOG", help="record the take to this log file")
+    p.add_argument("--record", metavar="LOG", help="record the take to this log file (an existing file is kept: "
+                   "the take goes to LOG-2, LOG-3, ..., and a line says so); action:record_toggle writes "
+                   "takes/take-DATE-TIME.jsonl in the current folder")
     p.add_argument("--fps", type=float, default=60.0)
     p.add_argument("--size", type=int, default=512, help="rendered frame size in pixels (square)")
     out = p.add_mutually_exclusive_group()
@@ -55,7 +57,14 @@ def run(args):
         raise
     header = {"mapping": str(args.mapping), "face": args.face, "resolution": args.resolution,
               "rig": getattr(pipeline.rig, "name", None)}
-    session = LiveSession(pipeline, readers, fps=args.fps, outputs=outputs, record_path=args.record,
+    record = None
+    if args.record:
+        from fas_control.paths import unused_path
+
+        record, note = unused_path(args.record)
+        if note:
+            print(f"live: {note}", file=sys.stderr)
+    session = LiveSession(pipeline, readers, fps=args.fps, outputs=outputs, record_path=record,
                           header=header, size=(args.size, args.size),
                           status_stream=None if args.quiet else sys.stderr)
     with stop_on_signals(session.stop_event):

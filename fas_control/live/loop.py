@@ -140,7 +140,9 @@ class LiveSession:
             return
         if path is None:
             self.takes_dir.mkdir(parents=True, exist_ok=True)
-            path = self.takes_dir / time.strftime("take-%Y%m%d-%H%M%S.jsonl")
+            from fas_control.paths import unused_path  # two takes in one second: take-...-2.jsonl
+
+            path = unused_path(self.takes_dir / time.strftime("take-%Y%m%d-%H%M%S.jsonl"))[0]
         header = {**self.header, "devices": {a: r.spec for a, r in self.readers.items()}, "fps": self.fps,
                   "start_ns": self._t0}
         self._writer = TakeWriter(path, header)

@@ -1,0 +1,99 @@
+"""First-time use: a take is never overwritten, a missing device says why (once, and again when it
+changes), learn and live agree on what a mapping may bind."""
+from __future__ import annotations
+
+import pytest
+
+from devices import open_device
+from devices.base import DeviceReader, StatusReporter
+from fas_control.cli import main
+from fas_control.errors import FasError
+from fas_control.mapping.learn import learn
+from fas_control.paths import unused_path
+
+
+def small_mapping(path):
+    path.write_text('face = "default"\n[devices]\nbox = { spec = "sim:midi?transport=inproc&script=demo" }\n'
+                    '[[binding]]\ncontrol = "box.ch1.cc0"\ntarget = "AU12"\n')
+    return path
+
+
+def test_record_never_overwrites_a_take(tmp_path, capsys):
+    mapping = small_mapping(tmp_path / "m.toml")
+    log = tmp_path / "take.jsonl"
+    log.write_text("an earlier take\n")
+    argv = ["live", "--mapping", str(mapping), "--headless", "--record", str(log), "--seconds", "0.5",
+            "--size", "32", "--resolution", "1000", "--quiet"]
+    assert main(argv) == 0
+    assert log.read_text() == "an earlier take\n"
+    assert (tmp_path / "take-2.jsonl").stat().st_size > 0
+    assert f"{log} exists; recording to {tmp_path / 'take-2.jsonl'} instead" in capsys.readouterr().err
+
+
+def test_unused_path_numbers_past_plain_and_compressed_takes(tmp_path):
+    assert unused_path(tmp_path / "t.jsonl") == (tmp_path / "t.jsonl", None)
+    (tmp_path / "t.jsonl").write_text("")
+    (tmp_path / "t-2.jsonl.gz").write_text("")
+    path, note = unused_path(tmp_path / "t.jsonl")
+    assert path == tmp_path / "t-3.jsonl" and "recording to" in note
+
+
+class Flaky(DeviceReader):
+    def _run(self, stop):
+        stop.wait()
+
+
+def test_status_reporter_says_each_reason_once_and_again_when_it_changes():
+    said = []
+    reader = Flaky("midi:nano", "nano")
+    reporter = StatusReporter(said.append)
+    reader._set_state("retrying", "no ALSA MIDI port matching 'nano' (ports: none); retrying")
+    reporter.check([reader])
+    reader._count("garbage")  # counters are not news
+    reporter.check([reader])
+    assert said == ["nano: retrying: no ALSA MIDI port matching 'nano' (ports: none); retrying"]
+    reader._set_state("connected", "nanoKONTROL2 MIDI 1")
+    reporter.check([reader])
+    assert said[-1] == "nano: connected: nanoKONTROL2 MIDI 1" and len(said) == 2
+
+
+def test_a_missing_midi_port_names_the_ports_there_are():
+    from devices.midi import InprocOutput
+
+    with InprocOutput("some-other-box"):
+        reader = open_device("midi:nanoKONTROL2?api=inproc", "nano")
+        reader.start(lambda e: None)
+        try:
+            import time
+            deadline = time.monotonic() + 2
+            while reader.status().state != "retrying" and time.monotonic() < deadline:
+                time.sleep(0.01)
+            detail = reader.status().detail
+        finally:
+            reader.stop()
+    assert "no in-process MIDI port matching 'nanoKONTROL2'" in detail and "some-other-box" in detail
+
+
+def test_learn_says_why_the_device_is_missing_instead_of_blaming_the_user(tmp_path):
+    said = []
+    with pytest.raises(FasError) as info:
+        learn("midi:nanoKONTROL2?api=inproc", tmp_path / "m.toml", "AU12", timeout_s=0.5, say=said.append)
+    assert "no control moved" not in str(info.value)
+    assert "no in-process MIDI port matching 'nanoKONTROL2'" in str(info.value)
+    assert said and said[0].startswith("midi: retrying: no in-process MIDI port")
+
+
+def test_learn_refuses_an_au_the_library_lacks_before_waiting(tmp_path):
+    with pytest.raises(FasError, match="learn: --target AU44: .*AU 44"):
+        learn("sim:midi?transport=inproc&script=sweep", small_mapping(tmp_path / "m.toml"), "AU44", timeout_s=5)
+
+
+def test_learn_can_rehearse_an_alias_with_a_simulated_box(tmp_path):
+    mapping = tmp_path / "nano.toml"
+    mapping.write_text('[devices]\nnano = { spec = "midi:nanoKONTROL2", profile = "korg-nanokontrol2" }\n')
+    message = learn("sim:midi?transport=inproc&script=sweep", mapping, "AU12", alias="nano", timeout_s=10)
+    assert message.startswith("bound nano.") and "-> AU12" in message
+    text = mapping.read_text()
+    assert 'spec = "midi:nanoKONTROL2"' in text and "sim:" not in text  # the real box stays the alias's spec
+    with pytest.raises(FasError, match="already names"):
+        learn("midi:Other", mapping, "AU12", alias="nano", timeout_s=1)
