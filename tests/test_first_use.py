@@ -97,3 +97,64 @@ def test_learn_can_rehearse_an_alias_with_a_simulated_box(tmp_path):
     assert 'spec = "midi:nanoKONTROL2"' in text and "sim:" not in text  # the real box stays the alias's spec
     with pytest.raises(FasError, match="already names"):
         learn("midi:Other", mapping, "AU12", alias="nano", timeout_s=1)
+
+
+class FakeTerminal:
+    def __init__(self):
+        self.text = ""
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+    def isatty(self):
+        return True
+
+
+def test_log_lines_never_glue_onto_the_status_line():
+    import logging
+
+    from fas_control.live.console import LiveConsole
+
+    term = FakeTerminal()
+    console = LiveConsole(term).attach()
+    try:
+        console.status("30.0 fps | nano: connected 12 ev")
+        logging.getLogger("fas_control.devices").warning("nano: 3 bad MIDI input (garbage)")
+        console.status("30.0 fps | nano: connected 13 ev", final=True)
+    finally:
+        console.detach()
+    lines = term.text.split("\n")
+    assert lines[0] == "\r\033[K30.0 fps | nano: connected 12 ev\r\033[Kwarning: nano: 3 bad MIDI input (garbage)"
+    assert lines[0].rsplit("\r\033[K", 1)[1] == "warning: nano: 3 bad MIDI input (garbage)"  # a whole line
+    assert lines[1] == "\r\033[K30.0 fps | nano: connected 13 ev"
+
+
+def test_layer_emotion_and_record_au_changes_are_said():
+    import logging
+
+    from fas_control.live.console import LiveConsole
+    from fas_control.state import FaceState
+
+    class Engine:
+        layers, _state = [], FaceState()
+
+    term = FakeTerminal()
+    console = LiveConsole(term).attach()
+    engine = Engine()
+    try:
+        console.watch([], engine)
+        engine.layers = ["shift"]
+        engine._state.emotions["happiness"] = 0.8
+        console.watch([], engine)
+        console.watch([], engine)  # nothing new: nothing said
+        engine.layers = []
+        engine._state.emotions["happiness"] = 0.0
+        console.watch([], engine)
+        logging.getLogger("fas_control.live").info("stored the current face as AU 50 in lib.toml")
+    finally:
+        console.detach()
+    assert term.text.splitlines() == ["layer shift on", "emotion happiness on (0.8)", "layer shift off",
+                                      "emotion happiness off", "stored the current face as AU 50 in lib.toml"]

@@ -296,10 +296,17 @@ class LiveSession:
                            [r.status() for r in self.readers.values()], self._logs)
 
     def _print_status(self, final: bool) -> None:
-        """Rewrite one line on a terminal; one line per second into a file or pipe."""
-        tty = getattr(self.status_stream, "isatty", lambda: False)()
-        end = "\n" if final or not tty else ""
-        print(("\r" if tty else "") + self.status_line(), end=end, file=self.status_stream, flush=True)
+        """Rewrite one line on a terminal; one line per second into a file or pipe. Log lines, device
+        reasons and feedback go above it as whole lines (live/console.py)."""
+        from .console import LiveConsole
+
+        if getattr(self, "_console", None) is None:
+            self._console = LiveConsole(self.status_stream).attach()
+        self._console.watch(self.readers.values(), getattr(self.pipeline, "engine", None))
+        self._console.status(self.status_line(), final)
+        if final:
+            self._console.detach()
+            self._console = None
 
     def status_line(self) -> str:
         return status_line(self.stats, [r.status() for r in self.readers.values()])
