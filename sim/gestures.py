@@ -199,7 +199,9 @@ class Script:
         return list(dict.fromkeys(g.control for g in self.gestures))
 
     def sample_arrays(self, rate: float = 100.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(times, control index into controls(), values), sorted by time (stable in script order)."""
+        """(times, control index into controls(), values), sorted by time (stable in script order). Where
+        two gestures of one control sample the same instant, the later one in the script wins: a box
+        sends one value per control per tick."""
         names = self.controls()
         index = {name: i for i, name in enumerate(names)}
         times, ids, values = [], [], []
@@ -212,7 +214,12 @@ class Script:
             return np.zeros(0), np.zeros(0, dtype=int), np.zeros(0)
         t, c, v = np.concatenate(times), np.concatenate(ids), np.concatenate(values)
         order = np.argsort(t, kind="stable")
-        return t[order], c[order], v[order]
+        t, c, v = t[order], c[order], v[order]
+        ticks = np.round(t * rate * 1e6).astype(np.int64)  # same instant, up to float noise
+        keys = np.stack([ticks, c], axis=1)
+        _, last_from_end = np.unique(keys[::-1], axis=0, return_index=True)
+        keep = np.sort(len(t) - 1 - last_from_end)  # the last sample of each (instant, control)
+        return t[keep], c[keep], v[keep]
 
     def samples(self, rate: float = 100.0) -> Iterator[tuple[float, str, float]]:
         """Yield (t, control, value 0..1) for every active gesture on the rate grid, in time order."""

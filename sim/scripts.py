@@ -52,9 +52,11 @@ def _demo(axes, buttons, duration=10.0):
 
 def _sweep(axes, buttons):
     """Each axis ramps 0 -> 1 -> 0 in turn, one second each way."""
-    items = [Hold(a, 0.0, 0.0, 2.0 * len(axes)) for a in axes]
-    for k, a in enumerate(axes):
-        items += [Ramp(a, 0.0, 1.0, 2.0 * k, 1.0), Ramp(a, 1.0, 0.0, 2.0 * k + 1.0, 1.0)]
+    total, items = 2.0 * len(axes), []
+    for k, a in enumerate(axes):  # at rest before and after its own ramps, never on the same tick
+        before, after = [Hold(a, 0.0, 0.0, 2.0 * k)] if k else [], [Hold(a, 0.0, 2.0 * k + 2.0, total - 2.0 * k - 2.0)]
+        items += before + [Ramp(a, 0.0, 1.0, 2.0 * k, 1.0), Ramp(a, 1.0, 0.0, 2.0 * k + 1.0, 1.0)]
+        items += after if k < len(axes) - 1 else []
     return Script(items + _presses(buttons, 2.0 * max(1, len(axes)), 2.0 * max(1, len(axes))))
 
 

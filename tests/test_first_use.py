@@ -158,3 +158,24 @@ def test_layer_emotion_and_record_au_changes_are_said():
         console.detach()
     assert term.text.splitlines() == ["layer shift on", "emotion happiness on (0.8)", "layer shift off",
                                       "emotion happiness off", "stored the current face as AU 50 in lib.toml"]
+
+
+def test_the_sweep_script_sends_one_value_per_control_per_tick():
+    from sim.midi_box import MidiBox
+    from sim.scripts import get_script
+
+    axes = [f"ch1.cc{n}" for n in range(3)]
+    script = get_script("sweep").build(axes, [])
+    with MidiBox("inproc") as box:
+        timeline = [(round(t, 9), action[0]) for t, _, action in box._timeline(script, 50.0) if isinstance(action, tuple)]
+    assert len(timeline) == len(set(timeline))  # Hold and Ramp used to share every tick
+    values = [v for _, c, v in script.samples(50.0) if c == "ch1.cc1"]
+    up = values[:values.index(1.0) + 1]
+    assert up == sorted(up) and up[-1] == 1.0 and values[-1] == 0.0  # 0 .. 1 .. 0, no flicker to 0
+
+
+def test_later_gestures_win_a_shared_tick():
+    from sim.gestures import Hold, Ramp, Script
+
+    t, c, v = Script([Hold("x", 0.0, 0.0, 1.0), Ramp("x", 0.0, 1.0, 0.0, 1.0)]).sample_arrays(10.0)
+    assert len(t) == 11 and list(v) == sorted(v) and v[-1] == 1.0
