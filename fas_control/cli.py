@@ -24,8 +24,14 @@ COMMANDS = {
 }
 
 
+DESCRIPTION = ("Puppeteer a face with faders: fas-control maps MIDI, HID and serial controls to FACS action "
+               "units on a muscle model of a face, shows it live and records every take so it replays "
+               "exactly. New here? Run `fas-control demo`, then `fas-control devices`.")
+RENDERING = ("deform", "expression", "live", "demo")  # offer --gl (replay and au add it themselves)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="fas-control", description=__doc__)
+    parser = argparse.ArgumentParser(prog="fas-control", description=DESCRIPTION)
     parser.add_argument("--debug", action="store_true", help="show tracebacks on errors")
     sub = parser.add_subparsers(dest="command", required=True)
     for name, module_name in COMMANDS.items():
@@ -37,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
             continue
         p = sub.add_parser(name, help=(module.__doc__ or "").strip().splitlines()[0] if module.__doc__ else None)
         module.add_arguments(p)
+        if name in RENDERING:
+            from .render.gl import add_gl_argument
+
+            add_gl_argument(p)
         p.set_defaults(_run=module.run)
     return parser
 
@@ -53,6 +63,10 @@ def main(argv: list[str] | None = None) -> int:
         warnings.showwarning = _show_warning
     try:
         args = build_parser().parse_args(argv)
+        if getattr(args, "gl", "auto") not in (None, "auto"):  # --gl: fix the platform before anything renders
+            from .render.gl import choose_platform
+
+            choose_platform(args.gl)
         return int(args._run(args) or 0)
     except FasError as exc:
         if debug:

@@ -179,3 +179,41 @@ def test_later_gestures_win_a_shared_tick():
 
     t, c, v = Script([Hold("x", 0.0, 0.0, 1.0), Ramp("x", 0.0, 1.0, 0.0, 1.0)]).sample_arrays(10.0)
     assert len(t) == 11 and list(v) == sorted(v) and v[-1] == 1.0
+
+
+def test_deform_render_needs_no_out(tmp_path, capsys):
+    png = tmp_path / "smile.png"
+    assert main(["deform", "--face", "default", "--resolution", "1000", "--set", "jaw=2", "--render", str(png)]) == 0
+    assert png.stat().st_size > 0 and not list(tmp_path.glob("*.npz"))
+    assert main(["deform", "--face", "default", "--set", "jaw=2"]) == 2
+    assert "--out FILE (mesh), --render FILE.png, or both" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv", [
+    ["deform", "--face", "default", "--render", "x.png"], ["expression", "6+12", "--render", "x.png"],
+    ["au", "sheet", "--out", "x.png"], ["live", "--mapping", "m.toml"], ["demo"], ["replay", "t.jsonl"]])
+def test_every_rendering_command_takes_gl(argv):
+    from fas_control.cli import build_parser
+
+    assert build_parser().parse_args([*argv, "--gl", "osmesa"]).gl == "osmesa"
+
+
+def test_help_opens_with_a_sentence_for_users(capsys):
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    description = text.split("positional arguments")[0]
+    assert "Puppeteer a face with faders" in description and "fas-control demo" in description
+    assert "fas_control.commands" not in description and "subcommand is a module" not in description
+
+
+def test_gl_option_picks_the_platform_the_render_uses(tmp_path):
+    import subprocess
+    import sys
+
+    code = ("from fas_control.cli import main; from fas_control.render.gl import chosen_platform; "
+            f"rc = main(['deform', '--face', 'default', '--resolution', '1000', '--render', {str(tmp_path / 'a.png')!r}, "
+            "'--gl', 'osmesa']); print(rc, chosen_platform())")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                          env={k: v for k, v in __import__("os").environ.items() if k not in ("FAS_CONTROL_GL", "PYOPENGL_PLATFORM")})
+    assert proc.stdout.split() == ["0", "osmesa"], proc.stderr[-1500:]

@@ -16,6 +16,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     common.add_argument("--library", metavar="FILE", help="AU library file (default: configs/au/<face>.toml)")
     common.add_argument("--face", metavar="SPEC", help="face spec: default, waters:DIR, ... (picks the library "
                         "and the muscle names to check against)")
+    from ..render.gl import add_gl_argument
+
+    add_gl_argument(common)  # used by `au sheet`
     sub = parser.add_subparsers(dest="au_command", required=True)
     sub.add_parser("list", parents=[common], help="one line per AU")
     p = sub.add_parser("show", parents=[common], help="everything about one AU")

@@ -23,7 +23,8 @@ def add_arguments(parser) -> None:
                         help="a muscle activation (0.0-2.0) or jaw=VALUE (0.0-4.0); repeatable")
     parser.add_argument("--combine", choices=COMBINE_MODES, default="sum")
     parser.add_argument("--variant", choices=VARIANTS, default="smooth")
-    parser.add_argument("--out", required=True, metavar="FILE", help=".npz (rest, deformed, faces), .obj, .ply or .glb")
+    parser.add_argument("--out", metavar="FILE", help=".npz (rest, deformed, faces), .obj, .ply or .glb "
+                        "(--out, --render or both)")
     parser.add_argument("--render", default=None, metavar="FILE.png", help="also render a lit front view")
 
 
@@ -60,8 +61,10 @@ def write_output(path: Path, face, deformed: np.ndarray) -> None:
 
 
 def run(args) -> int:
-    out = Path(args.out)
-    if out.suffix.lower() not in (".npz", *MESH_FORMATS):
+    if not args.out and not args.render:
+        raise FasError("deform: say what to write: --out FILE (mesh), --render FILE.png, or both")
+    out = Path(args.out) if args.out else None
+    if out is not None and out.suffix.lower() not in (".npz", *MESH_FORMATS):
         raise FasError(f"--out {out}: unknown format '{out.suffix}' (use .npz, {', '.join(MESH_FORMATS)})")
     if args.render and Path(args.render).suffix.lower() != ".png":
         raise FasError(f"--render {args.render}: must be a .png file")
@@ -70,9 +73,10 @@ def run(args) -> int:
                           landmarks_path=args.landmarks)
     deformer = Deformer(face, rig, combine=args.combine, variant=args.variant)
     deformed = deformer.deform(activations, jaw=jaw)
-    if out.parent and not out.parent.exists():
-        raise FasError(f"--out {out}: folder {out.parent} does not exist")
-    write_output(out, face, deformed)
+    if out is not None:
+        if out.parent and not out.parent.exists():
+            raise FasError(f"--out {out}: folder {out.parent} does not exist")
+        write_output(out, face, deformed)
     if args.render:
         try:
             from ..render import render_png
