@@ -1,4 +1,6 @@
-"""Reading our TOML config files: a syntax error names the file and the line."""
+"""Reading our TOML config files: a syntax error names the file and the line, and `KeyLines` says on
+which line any table or key was written (tomllib keeps no positions), so every checker can report
+`file:line: field: message` from one line finder."""
 from __future__ import annotations
 
 import re
@@ -14,3 +16,66 @@ def parse_toml(text: str, path) -> dict:
     except tomllib.TOMLDecodeError as exc:
         found = re.search(r"line (\d+)", str(exc))
         raise ConfigError(path, int(found.group(1)) if found else None, None, f"not valid TOML: {exc}") from None
+
+
+class KeyLines(dict):
+    """(table path..., key) -> 1-based line of a TOML text. `[a.b]` is ("a", "b"); the i-th `[[name]]`
+    is ("name", i); a key inside is the table's path plus the key; a top-level key is (key,)."""
+
+    def __init__(self, text: str):
+        super().__init__(_key_lines(text))
+
+    def line(self, *path) -> int | None:
+        """The line of `path`, else of its nearest enclosing table that has one, else None."""
+        while path:
+            if path in self:
+                return self[path]
+            path = path[:-1]
+        return None
+
+
+def key_lines(text: str) -> KeyLines:
+    """The KeyLines of a TOML text."""
+    return KeyLines(text)
+
+
+def _key_lines(text: str) -> dict[tuple, int]:
+    lines: dict[tuple, int] = {}
+    section: tuple = ()
+    counts: dict[str, int] = {}
+    depth = 0
+    for number, line in enumerate(text.splitlines(), 1):
+        stripped = _strip_strings_and_comment(line).strip()
+        if depth > 0:  # inside a multi-line array or inline table
+            depth += stripped.count("[") + stripped.count("{") - stripped.count("]") - stripped.count("}")
+            continue
+        if not stripped:
+            continue
+        if stripped.startswith("["):
+            header = _HEADER.match(line)
+            names = tuple(part.strip('"').strip("'") for part in _HEADER_PART.findall(header.group(1) if header else ""))
+            if stripped.startswith("[["):
+                name = ".".join(names)
+                index = counts.get(name, 0)
+                counts[name] = index + 1
+                section = (name, index)
+            else:
+                section = names
+            lines.setdefault(section, number)
+            continue
+        match = re.match(r'\s*("[^"]*"|\'[^\']*\'|[A-Za-z0-9_\-]+)(?:\s*\.\s*("[^"]*"|[A-Za-z0-9_\-]+))*\s*=', line)
+        if match:
+            key = match.group(1).strip('"').strip("'")
+            lines.setdefault(section + (key,), number)
+            _, _, value = stripped.partition("=")
+            depth = value.count("[") + value.count("{") - value.count("]") - value.count("}")
+    return lines
+
+
+_HEADER = re.compile(r'\s*\[\[?((?:"(?:\\.|[^"\\])*"|\'[^\']*\'|[^\]"\'])*)\]')  # [a."b c"] -> a."b c"
+_HEADER_PART = re.compile(r'"(?:\\.|[^"\\])*"|\'[^\']*\'|[A-Za-z0-9_\-]+')  # one part of a [table.header]
+
+
+def _strip_strings_and_comment(line: str) -> str:
+    line = re.sub(r'"(?:\\.|[^"\\])*"|\'[^\']*\'', '""', line)
+    return line.split("#", 1)[0]

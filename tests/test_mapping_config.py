@@ -197,3 +197,22 @@ def test_nanokontrol2_end_to_end_through_midi_and_facs():
     activations, jaw = facs.resolve(state, library, facs.load_emotions(REPO / "configs" / "emotions.toml", library),
                                     sides={m.name: m.side for m in rig.muscles})
     assert activations["zygomatic_major_left"] > 0 and activations["zygomatic_major_right"] > 0
+
+
+def test_one_line_finder_serves_every_config_kind(tmp_path):
+    from devices.profiles import load_profile
+    from fas_control.configfile import KeyLines, key_lines
+    from fas_control.errors import ConfigError
+
+    text = ('name = "x"  # a comment with = sign\n[devices]\nbox = { spec = "sim:midi",\n  profile = "p" }\n'
+            'later = "y"\n[[binding]]\ncontrol = "box.a"\n[[binding]]\ncontrol = "box.b"\n[a."b c"]\nk = 1\n')
+    lines = key_lines(text)
+    assert isinstance(lines, KeyLines)
+    assert lines[("name",)] == 1 and lines[("devices", "box")] == 3 and lines[("devices", "later")] == 5
+    assert lines[("binding", 1, "control")] == 9 and lines[("a", "b c", "k")] == 11
+    assert lines.line("binding", 1, "target") == 8 and lines.line("nothing") is None
+    profile = tmp_path / "p.toml"  # the profile loader uses the same finder: the line of a nested key
+    profile.write_text('name = "P"\ntransport = "midi"\n\n[controls]\nfader = { id = "ch1.cc0" }\n'
+                       'knob = { id = "ch1.cc1", kind = "spin" }\n')
+    with pytest.raises(ConfigError, match=r"p.toml:6: controls.knob: kind 'spin'"):
+        load_profile(profile)

@@ -289,7 +289,7 @@ def test_profile_errors_say_file_line_and_field(tmp_path):
     with pytest.raises(ConfigError, match=r":2: transport: 'usb'"):
         load_profile(path)
     path.write_text('name = "Box"\ntransport = \n')
-    with pytest.raises(ConfigError, match=r"box.toml:2: invalid TOML"):
+    with pytest.raises(ConfigError, match=r"box.toml:2: not valid TOML"):
         load_profile(path)
     with pytest.raises(FasError, match="not found"):
         load_profile("no-such-box")

@@ -19,6 +19,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fas_control.configfile import key_lines, parse_toml
 from fas_control.errors import ConfigError, FasError
 
 PROFILES_DIR = Path(__file__).resolve().parent
@@ -92,16 +93,12 @@ def load_profile(name_or_path: str | Path) -> Profile:
     """Read and check a profile; raises ConfigError file:line: field: message."""
     path = profile_path(name_or_path)
     text = path.read_text(encoding="utf-8")
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        found = re.search(r"at line (\d+)", str(exc))
-        raise ConfigError(path, int(found.group(1)) if found else None, "", f"invalid TOML: {exc}") from None
-    lines = text.splitlines()
+    data = parse_toml(text, path)
+    lines = key_lines(text)
 
     def fail(key: str, message: str, section: str | None = None):
-        raise ConfigError(path, _line_of(lines, key, section), key if section is None else f"{section}.{key}",
-                          message)
+        where = (key,) if section is None else (section, key)
+        raise ConfigError(path, lines.get(where), key if section is None else f"{section}.{key}", message)
 
     for key in data:
         if key not in ("name", "transport", "match", "controls"):
@@ -167,16 +164,3 @@ def _check_midi_id(control_id: str, kind: str, fail) -> str:
     if kind == "rel" and cid.kind != "cc":
         fail(f"id {control_id!r}: kind \"rel\" needs a 7-bit CC id")
     return str(cid)
-
-
-def _line_of(lines: list[str], key: str, section: str | None) -> int | None:
-    """1-based line where `key =` is set (inside [section], or before any table when None), else None."""
-    pattern = re.compile(rf"^\s*[\"']?{re.escape(key)}[\"']?\s*=")
-    current = None
-    for number, line in enumerate(lines, 1):
-        stripped = line.strip()
-        if stripped.startswith("["):
-            current = stripped.strip("[] ")
-        elif current == section and pattern.match(line):
-            return number
-    return None

@@ -149,5 +149,5 @@ CHECKERS = {"mapping": _check_mapping, "rig": _check_rig, "au library": _check_l
 
 
 def _line_of(path: Path, key: str) -> int:
-    from fas_control.mapping.config import key_lines
+    from fas_control.configfile import key_lines
     return key_lines(path.read_text(encoding="utf-8")).get((key,), 0)

@@ -16,7 +16,7 @@ from fas_control.errors import ConfigError, ConfigErrors, FasError
 
 from .curves import CURVE_NAMES
 from .takeover import TAKEOVER_MODES
-from ..configfile import parse_toml
+from ..configfile import key_lines, parse_toml
 
 TARGET_RANGES = {"au": (0.0, 1.0), "muscle": (0.0, 2.0), "jaw": (0.0, 4.0), "emotion": (0.0, 1.0)}
 ACTIONS = ("record_au", "select_slot", "record_selected", "reset", "snapshot", "recall",
@@ -120,56 +120,14 @@ class Mapping:
 
 
 # ---------------------------------------------------------------------------------------------
-def key_lines(text: str) -> dict[tuple, int]:
-    """(table path..., key) -> line number, for a TOML text; `[[binding]]` tables are ("binding", i)."""
-    lines: dict[tuple, int] = {}
-    section: tuple = ()
-    counts: dict[str, int] = {}
-    depth = 0
-    for number, line in enumerate(text.splitlines(), 1):
-        stripped = _strip_strings_and_comment(line).strip()
-        if depth > 0:
-            depth += stripped.count("[") + stripped.count("{") - stripped.count("]") - stripped.count("}")
-            continue
-        if not stripped:
-            continue
-        if stripped.startswith("[["):
-            name = stripped.strip("[] ")
-            index = counts.get(name, 0)
-            counts[name] = index + 1
-            section = (name, index)
-            lines.setdefault(section, number)
-            continue
-        if stripped.startswith("["):
-            section = tuple(part.strip().strip('"') for part in stripped.strip("[] ").split("."))
-            lines.setdefault(section, number)
-            continue
-        match = re.match(r'\s*("[^"]*"|[A-Za-z0-9_\-]+)(?:\s*\.\s*("[^"]*"|[A-Za-z0-9_\-]+))*\s*=', line)
-        if match:
-            key = match.group(1).strip('"')
-            lines.setdefault(section + (key,), number)
-            _, _, value = stripped.partition("=")
-            depth = value.count("[") + value.count("{") - value.count("]") - value.count("}")
-    return lines
-
-
-def _strip_strings_and_comment(line: str) -> str:
-    line = re.sub(r'"(?:\\.|[^"\\])*"|\'[^\']*\'', '""', line)
-    return line.split("#", 1)[0]
-
-
 class _Problems:
     """Collects ConfigErrors for one file."""
 
-    def __init__(self, path: Path, lines: dict[tuple, int]):
+    def __init__(self, path: Path, lines):
         self.path, self.lines, self.errors = path, lines, []
 
     def line(self, *path) -> int:
-        while path:
-            if path in self.lines:
-                return self.lines[path]
-            path = path[:-1]
-        return 0
+        return self.lines.line(*path) or 0
 
     def add(self, where: tuple, field: str | None, message: str) -> None:
         self.errors.append(ConfigError(self.path, self.line(*where), field, message))

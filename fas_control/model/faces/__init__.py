@@ -10,7 +10,7 @@ from ...errors import ConfigError, FasError
 from ...paths import config_path
 from ..face import Face
 from ..rig import Rig, load_rig
-from ...configfile import parse_toml
+from ...configfile import key_lines, parse_toml
 
 SPEC_HELP = "default | waters:PATH_TO_GEOFACE_FOLDER | mesh:PATH (with a rig)"
 
@@ -23,10 +23,10 @@ def read_landmarks(path, vertices: np.ndarray) -> dict[str, int]:
     except FileNotFoundError:
         raise FasError(f"landmarks file not found: {path}") from None
     raw = parse_toml(text, path)
-    lines = text.splitlines()
+    lines = key_lines(text)
 
     def line_of(key):
-        return next((i + 1 for i, l in enumerate(lines) if l.strip().startswith((f"{key} ", f"{key}="))), None)
+        return lines.get((key,))
 
     out = {}
     for name, value in raw.items():
