@@ -5,7 +5,7 @@ OUT ?= out/demo
 
 .PHONY: setup demo test bench clean
 
-$(VENV)/.installed: pyproject.toml scripts/setup.sh
+$(VENV)/.installed: pyproject.toml setup.py scripts/setup.sh
 	bash scripts/setup.sh $(VENV)
 	touch $@
 

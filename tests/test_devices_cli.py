@@ -32,21 +32,21 @@ def test_devices_lists_every_backend_or_says_why_not(capsys):
 
 
 def test_devices_reports_a_backend_problem(capsys, monkeypatch):
-    import devices.hid
+    from devices import hid as devices_hid
 
-    monkeypatch.setattr(devices.hid, "backend_problem", lambda: "hidraw not available (test)")
+    monkeypatch.setattr(devices_hid, "backend_problem", lambda: "hidraw not available (test)")
     assert main(["devices", "--backend", "hid"]) == 0
     out = capsys.readouterr().out
     assert out.splitlines() == ["HID:", "  unavailable: hidraw not available (test)"]
 
 
 def test_devices_lists_hid_boxes_with_their_usages(capsys, monkeypatch):
-    import devices.hid
+    from devices import hid as devices_hid
     from sim.hid_box import FakeHidBus, HidBox
 
     bus = FakeHidBus()
     box = HidBox(bus, "idle")
-    monkeypatch.setattr(devices.hid, "default_hid_module", lambda: bus)
+    monkeypatch.setattr(devices_hid, "default_hid_module", lambda: bus)
     try:
         assert main(["devices", "--backend", "hid"]) == 0
     finally:
