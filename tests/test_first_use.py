@@ -217,3 +217,25 @@ def test_gl_option_picks_the_platform_the_render_uses(tmp_path):
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                           env={k: v for k, v in __import__("os").environ.items() if k not in ("FAS_CONTROL_GL", "PYOPENGL_PLATFORM")})
     assert proc.stdout.split() == ["0", "osmesa"], proc.stderr[-1500:]
+
+
+def test_live_record_au_writes_the_users_copy_not_the_install_tree(tmp_path, monkeypatch):
+    import shutil
+
+    from fas_control import paths
+    from fas_control.live import LiveSession
+    from fas_control.mapping.engine import Action
+    from fas_control.pipeline import Pipeline
+
+    shipped = tmp_path / "site" / "configs"
+    shutil.copytree(paths.shipped_configs(), shipped)
+    monkeypatch.setattr(paths, "shipped_configs", lambda: shipped)
+    monkeypatch.setattr(paths, "in_install_tree", lambda path: True)  # as in a wheel's site-packages
+    monkeypatch.setenv("FAS_CONTROL_CONFIGS", str(tmp_path / "user"))
+    pipeline = Pipeline.build("default", mapping_path=small_mapping(tmp_path / "m.toml"), resolution=1000,
+                              library_path=shipped / "au" / "default.toml")
+    before = (shipped / "au" / "default.toml").read_text()
+    LiveSession(pipeline, {}, render=False)._perform(Action("record_au", {"slot": 50}))
+    assert (shipped / "au" / "default.toml").read_text() == before
+    assert "[au.50]" in (tmp_path / "user" / "au" / "default.toml").read_text().replace('"', "")
+    assert pipeline.library_path == tmp_path / "user" / "au" / "default.toml"

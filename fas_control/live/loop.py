@@ -170,6 +170,11 @@ class LiveSession:
                 return
             activations, jaw = self.pipeline.activations()
             try:
+                from fas_control.paths import writable_config  # never into the install tree
+
+                self.pipeline.library_path, note = writable_config(self.pipeline.library_path)
+                if note:
+                    log.info(note)
                 record_au(self.pipeline.library_path, int(params["slot"]), activations, jaw)
                 self.pipeline.reload_library()
                 log.info("stored the current face as AU %s in %s", params["slot"], self.pipeline.library_path)
