@@ -3,6 +3,7 @@ commands write the user's copy (FAS_CONTROL_CONFIGS), never the install tree."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -15,10 +16,15 @@ from fas_control import paths
 REPO = Path(__file__).resolve().parent.parent
 
 
+SKIP = shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "test-output", "out", "__pycache__")
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("wheel")
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(REPO)],
+    """The wheel built from a clean copy of the tree (a stale build/ folder would leak old files in)."""
+    out, source = tmp_path_factory.mktemp("wheel"), tmp_path_factory.mktemp("src") / "fas-control"
+    shutil.copytree(REPO, source, ignore=SKIP)
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(out), str(source)],
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     (found,) = out.glob("fas_control-*.whl")
@@ -52,7 +58,8 @@ def test_the_wheel_ships_configs_and_profiles(wheel):
 
 def test_an_installed_copy_finds_its_rig_library_and_profiles(installed, tmp_path):
     out = run_installed(installed, """
-import fas_control, devices.profiles as profiles
+import fas_control
+from devices import profiles
 from fas_control.paths import shipped_configs, config_path
 from fas_control.model import load_face
 print(fas_control.__file__)
