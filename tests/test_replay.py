@@ -195,6 +195,7 @@ def test_offline_replay_equals_what_the_live_loop_computed(tmp_path, face_spec):
     reader = open_device("sim:hid?script=demo&rate=40", alias="box")
     session = LiveSession(pipeline, {"box": reader}, fps=30.0, record_path=tmp_path / "live.jsonl",
                           header={"mapping": str(mapping), "face": face_spec, "resolution": 300}, render=False,
+                          frame_taps=[lambda k, t, v: None],  # a tap asks the loop for the vertices
                           early_start=False)  # the time-grid comparison below needs every frame on the grid
     session.run(duration_s=1.0)
     take = read_take(tmp_path / "live.jsonl")

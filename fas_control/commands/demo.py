@@ -43,7 +43,7 @@ def run(args):
           f"microcontroller -> {log_path}", file=sys.stderr)
     pipeline = Pipeline.build("default", mapping_path=mapping_path, resolution=args.resolution)
     readers = open_readers(device_specs(pipeline.mapping, {}))
-    session = LiveSession(pipeline, readers, fps=args.live_fps, record_path=log_path, size=(args.size, args.size),
+    session = LiveSession(pipeline, readers, fps=args.live_fps, record_path=log_path, render=True, size=(args.size, args.size),
                           header={"mapping": str(mapping_path), "face": "default", "resolution": args.resolution,
                                   "rig": getattr(pipeline.rig, "name", None)},
                           status_stream=sys.stderr)

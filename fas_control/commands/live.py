@@ -29,7 +29,9 @@ def add_arguments(p):
 
 def run(args):
     from fas_control.live import LiveSession
-    from fas_control.live.outputs import PreviewServer, VideoOutput, WindowOutput
+    from fas_control.outputs.preview import PreviewServer
+    from fas_control.outputs.video import VideoOutput
+    from fas_control.outputs.window import WindowOutput
     from fas_control.live.setup import device_specs, open_readers, parse_device_args, stop_on_signals
     from fas_control.pipeline import Pipeline
 

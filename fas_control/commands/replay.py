@@ -73,10 +73,12 @@ def render_offline(take, pipeline, fps, args) -> int:
 
 def replay_realtime(take, pipeline, fps, args) -> int:
     """Frames at their (speed-scaled) times on the wall clock, to the live outputs; late frames are skipped."""
-    from fas_control.live.loop import RenderWorker
-    from fas_control.live.outputs import PreviewServer, WindowOutput
     from fas_control.live.stats import LiveStats
     from fas_control.logs.replay import replay_frames
+    from fas_control.outputs import Frame
+    from fas_control.outputs.driver import FrameDriver
+    from fas_control.outputs.preview import PreviewServer
+    from fas_control.outputs.window import WindowOutput
 
     outputs = []
     if args.window:
@@ -85,7 +87,7 @@ def replay_realtime(take, pipeline, fps, args) -> int:
         outputs.append(PreviewServer(args.preview, args.host))
         print(f"preview: {outputs[-1].url}", file=sys.stderr)
     stats = LiveStats()
-    worker = RenderWorker(pipeline.face, args.size, args.size, outputs, stats) if outputs else None
+    driver = FrameDriver(pipeline.face, outputs, (args.size, args.size), stats=stats)
     period_ns = 1e9 / fps
     wall0 = first_t = None
     shown = skipped = 0
@@ -102,16 +104,12 @@ def replay_realtime(take, pipeline, fps, args) -> int:
                 skipped += 1
                 continue
             stats.frame_computed()
-            if worker is not None:
-                worker.submit(k, t_ns, vertices, [])
+            driver.push(Frame(k, t_ns, vertices=vertices))
             shown += 1
     except KeyboardInterrupt:
         pass
     finally:
-        if worker is not None:
-            worker.close()
-        for out in outputs:
-            out.close()
+        driver.close()
     if not args.quiet:
         print(f"replay: {shown} frames shown, {skipped} late frames skipped", file=sys.stderr)
     return 0

@@ -1,4 +1,5 @@
-"""The frame loop: deadline scheduling on a monotonic clock, one render thread, outputs, the take log."""
+"""The frame loop: deadline scheduling on a monotonic clock, the frame driver (sinks, render thread,
+actuators), the take log."""
 from __future__ import annotations
 
 import logging
@@ -7,8 +8,6 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-
-import numpy as np
 
 from fas_control.events import ControlEvent
 from fas_control.pipeline import Pipeline, frame_time
@@ -34,89 +33,13 @@ class LiveSummary:
                 "logs": [str(p) for p in self.logs]}
 
 
-class RenderWorker:
-    """The one thread that owns the GL context: renders the latest submitted vertices, newest wins."""
-
-    def __init__(self, face, width: int, height: int, outputs, stats: LiveStats):
-        self._face, self._size, self._outputs, self._stats = face, (width, height), list(outputs), stats
-        self._cond = threading.Condition()
-        self._job = None
-        self._rendering = False
-        self._closing = False
-        self._error: BaseException | None = None
-        self._ready = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="render", daemon=True)
-        self._thread.start()
-        self._ready.wait(60)
-        if self._error is not None:
-            raise self._error
-
-    def submit(self, k: int, t_ns: int, vertices: np.ndarray | None, arrivals: list[int]) -> None:
-        """Hand over a frame; `arrivals` are the arrival times of the events it is the first to show.
-        vertices None: the face has not changed, so the outputs get the last picture again."""
-        with self._cond:
-            if self._job is not None:
-                if vertices is None:  # the pending frame shows the same face
-                    return
-                if self._job[2] is not None:  # not rendered in time: its events show in this one
-                    self._stats.frame_superseded()
-                arrivals = self._job[3] + arrivals
-            self._job = (k, t_ns, vertices, arrivals)
-            self._cond.notify()
-
-    def _run(self):
-        from fas_control.render import Renderer
-
-        try:
-            renderer = Renderer(self._face, self._size[0], self._size[1])
-        except BaseException as exc:  # reported to the constructor's caller
-            self._error = exc
-            self._ready.set()
-            return
-        self._ready.set()
-        image = None
-        try:
-            while True:
-                with self._cond:
-                    self._cond.wait_for(lambda: self._job is not None or self._closing)
-                    if self._job is None:
-                        return
-                    k, t_ns, vertices, arrivals = self._job
-                    self._job = None
-                    self._rendering = True
-                if vertices is not None or image is None:
-                    image = renderer.render(self._face.vertices if vertices is None else vertices)
-                self._stats.frame_rendered(arrivals)
-                for out in self._outputs:
-                    try:
-                        out.write(k, t_ns, image)
-                    except Exception as exc:  # an output failing never stops the face
-                        log.warning("output %s failed: %s", type(out).__name__, exc)
-                with self._cond:
-                    self._rendering = False
-        finally:
-            renderer.close()
-
-    @property
-    def idle(self) -> bool:
-        """Nothing queued and nothing being rendered."""
-        with self._cond:
-            return self._job is None and not self._rendering
-
-    def close(self):
-        with self._cond:
-            self._closing = True
-            self._cond.notify()
-        self._thread.join(30)
-
-
 class LiveSession:
     """Device readers feed a queue; a frame loop at `fps` drains it, maps, resolves, deforms and renders."""
 
     def __init__(self, pipeline: Pipeline, readers: dict, fps: float = 60.0, outputs=(),
                  record_path=None, header: dict | None = None, size: tuple[int, int] = (512, 512),
-                 render: bool = True, status_every: float = 1.0, status_stream=None, takes_dir="takes",
-                 frame_taps=(), early_start: bool = True):
+                 render: bool | None = None, status_every: float = 1.0, status_stream=None, takes_dir="takes",
+                 frame_taps=(), early_start: bool = True, actuators=(), lost_device_s: float | None = None):
         self.pipeline, self.readers, self.fps = pipeline, dict(readers), float(fps)
         self.outputs, self.size, self.render = list(outputs), size, render
         self.record_path = Path(record_path) if record_path else None
@@ -125,6 +48,13 @@ class LiveSession:
         self.takes_dir = Path(takes_dir)
         self.frame_taps = list(frame_taps)  # callables (k, t_ns, vertices), on the frame loop thread
         self.early_start = early_start
+        self.actuators = list(actuators)  # servo sinks (fas_control.outputs.actuators): own rate, input-driven
+        self.servo_hz = max((a.rate_hz for a in self.actuators), default=0.0)
+        self.lost_device_s = lost_device_s  # a device lost this long sends the actuators home (None: never)
+        self._early: list[ControlEvent] = []  # applied on arrival (actuators), not yet shown in a frame
+        self._driver = None
+        self._servo_next: int | None = None
+        self._lost_since: int | None = None
         self.stats = LiveStats()
         self.stop_event = threading.Event()
         self._queue: queue.SimpleQueue[ControlEvent] = queue.SimpleQueue()
@@ -156,7 +86,9 @@ class LiveSession:
     def _perform(self, action) -> None:
         name = getattr(action, "name", action)
         params = getattr(action, "params", {}) or {}
-        if name == "record_start":
+        if name in ("estop", "arm", "disarm"):
+            self._actuate(time.monotonic_ns(), name)
+        elif name == "record_start":
             self._start_log()
         elif name == "record_stop":
             self._stop_log()
@@ -193,27 +125,80 @@ class LiveSession:
         due, self._pending = self._pending[:n], self._pending[n:]
         return due
 
-    def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, worker) -> int | None:
+    def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, driver) -> int | None:
         """Wait for the frame's deadline and return its time (None when stopped).
 
         Early start: input that arrives while the face is at rest (no input in the last frame
         period) and the renderer is idle starts the frame at once, so an onset shows after one
         render, not after up to a frame period more; the deadline grid then restarts from it.
+        With actuators, events are applied as they arrive and the actuators follow at once, and
+        servo frames go out on their own grid while the loop waits.
         """
         while True:
             now = time.monotonic_ns()
+            if self._servo_next is not None and now >= self._servo_next:
+                self._servo_tick(now)
             if now >= deadline:
                 return deadline
             if self.stop_event.is_set():
                 return None
-            onset = self.early_start and bool(self._pending) and now - last_input_frame_ns >= period_ns
-            if onset and (worker is None or worker.idle):
+            if self.actuators and self._pending:  # all arrived before now < deadline: this frame's events
+                events, self._pending = sorted(self._pending, key=lambda e: e.t_ns), []
+                self._apply(events)
+                self._early += events
+                self._actuate(time.monotonic_ns(), "step")
+            waiting = bool(self._pending) or bool(self._early)
+            onset = self.early_start and waiting and now - last_input_frame_ns >= period_ns
+            if onset and driver.idle:
                 return now
-            wait_s = min((deadline - now) / 1e9, 0.001 if onset else 0.05)  # onset: poll for the renderer
+            wait_ns = deadline - now
+            if self._servo_next is not None:
+                wait_ns = min(wait_ns, max(0, self._servo_next - now))
+            wait_s = min(wait_ns / 1e9, 0.001 if onset else 0.05)  # onset: poll for the renderer
             try:
                 self._pending.append(self._queue.get(timeout=wait_s))
             except queue.Empty:
                 pass
+
+    # --- actuators -------------------------------------------------------------------------------
+    def _actuate(self, t_ns: int, op: str) -> None:
+        """Evaluate the actuators at t_ns (op: step, arm, disarm, estop), logged so a replay sends the same."""
+        if not self.actuators or self._driver is None:
+            return
+        if self._writer is not None:
+            self._writer.write_record("actuate", t_ns=t_ns, op=op)
+        self._driver.actuate(self.pipeline, t_ns, op)
+
+    def _servo_tick(self, now: int) -> None:
+        """One servo frame on the steady grid; a device lost for too long sends the actuators home."""
+        t = self._servo_next
+        period = int(1e9 / self.servo_hz)
+        self._servo_next = t + period if now - t < period else now + period  # late: never pile up
+        if self.lost_device_s is not None:
+            lost = any(r.status().state in ("lost", "retrying") for r in self.readers.values())
+            if not lost:
+                self._lost_since = None
+            elif self._lost_since is None:
+                self._lost_since = now
+            elif self._lost_since >= 0 and now - self._lost_since >= self.lost_device_s * 1e9:
+                log.warning("a device was lost for %.1f s: actuators go home and disarm", self.lost_device_s)
+                self._lost_since = -1  # once per loss
+                self._actuate(t, "estop")
+                return
+        self._actuate(t, "step")
+
+    def _park(self, timeout_s: float = 5.0) -> None:
+        """Send every actuator home at its limited speed and disarm, stepping until they are there."""
+        if not self.actuators or self._driver is None:
+            return
+        self._actuate(time.monotonic_ns(), "estop")
+        period = 1e9 / self.servo_hz
+        end = time.monotonic_ns() + timeout_s * 1e9
+        t = time.monotonic_ns()
+        while not all(a.at_rest for a in self.actuators) and t < end:
+            t += int(period)
+            time.sleep(max(0.0, (t - time.monotonic_ns()) / 1e9))
+            self._actuate(t, "step")
 
     def _apply(self, events: list[ControlEvent]) -> None:
         for event in events:
@@ -225,21 +210,32 @@ class LiveSession:
 
     def run(self, duration_s: float | None = None) -> LiveSummary:
         """Run until stop_event is set (Ctrl-C, SIGTERM, a window closed) or for duration_s seconds."""
+        from fas_control.outputs.driver import FrameDriver
+
         self._t0 = time.monotonic_ns()
         if self.record_path is not None:
             self._start_log(self.record_path)
-        worker = RenderWorker(self.pipeline.face, *self.size, self.outputs, self.stats) if self.render else None
+        # render None: GL only when a sink wants an image; True: always (timing a render); False: never
+        sinks = [o for o in self.outputs if self.render is not False or "image" not in getattr(o, "needs", {"image"})]
+        if self.render and not any("image" in getattr(o, "needs", {"image"}) for o in sinks):
+            from fas_control.outputs.base import Output
+
+            sinks.append(Output())  # renders and drops the picture
+        driver = self._driver = FrameDriver(self.pipeline.face, sinks + self.actuators, self.size, stats=self.stats,
+                                            want_vertices=bool(self.frame_taps))
         for alias, reader in self.readers.items():
             reader.start(self._queue.put)
         period_ns = 1e9 / self.fps
         t0 = self._t0 = time.monotonic_ns()
         if self._writer is not None:
             self._writer.write_record("start", t_ns=t0, fps=self.fps)
+        if self.actuators:
+            self._actuate(t0, "step")
+            self._servo_next = t0 + int(1e9 / self.servo_hz)
         end_ns = None if duration_s is None else t0 + int(duration_s * 1e9)
         next_status = t0 + int(self.status_every * 1e9)
         k = 0
         last_input_frame = t0 - int(period_ns)  # when a frame last showed new input
-        last_vertices = None
         try:
             while not self.stop_event.is_set():
                 deadline = frame_time(t0, k, self.fps)
@@ -247,7 +243,7 @@ class LiveSession:
                     break
                 now = time.monotonic_ns()
                 if now < deadline:
-                    start = self._wait_for_frame(deadline, last_input_frame, period_ns, worker)
+                    start = self._wait_for_frame(deadline, last_input_frame, period_ns, driver)
                     if start is None:
                         break
                     if start < deadline:  # early start: the grid restarts at this frame
@@ -258,38 +254,43 @@ class LiveSession:
                     self.stats.frames_missed(missed)
                     k += missed
                     deadline = frame_time(t0, k, self.fps)
-                due = self._drain(deadline)
+                drained = self._drain(deadline)
+                due, self._early = self._early + drained, []
                 if due:
                     last_input_frame = deadline
-                self._apply(due)
+                self._apply(drained)
+                if drained and self.actuators:
+                    self._actuate(time.monotonic_ns(), "step")
                 self.pipeline.tick(deadline)
-                vertices = self.pipeline.vertices()
+                frame = driver.sample(self.pipeline, k, deadline)
                 if self._writer is not None:
                     self._writer.write_record("frame", k=k, t_ns=deadline)
                 self.stats.frame_computed()
                 for tap in self.frame_taps:
-                    tap(k, deadline, vertices)
-                if worker is not None:  # an unchanged face is not rendered again
-                    same = last_vertices is not None and np.array_equal(vertices, last_vertices)
-                    worker.submit(k, deadline, None if same else vertices, [e.t_ns for e in due])
-                    last_vertices = vertices
+                    tap(k, deadline, frame.vertices)
+                driver.push(frame, arrivals=[e.t_ns for e in due])
                 k += 1
                 if self.status_stream is not None and time.monotonic_ns() >= next_status:
                     next_status += int(self.status_every * 1e9)
                     self._print_status(final=False)
-                if any(getattr(out, "closed", False) for out in self.outputs):  # a window was closed
+                if driver.closed:  # a window was closed
                     break
         finally:
             for reader in self.readers.values():
                 reader.stop()
             self._apply(self._drain(2**63 - 1))  # what arrived before the stop is kept
-            if worker is not None:
-                worker.close()
-            self._stop_log()
-            for out in self.outputs:
-                out.close()
-            if self.status_stream is not None:
-                self._print_status(final=True)
+            try:
+                self._park()
+            finally:
+                try:
+                    driver.close()
+                finally:
+                    self._stop_log()
+                    for out in self.outputs:
+                        if all(out is not sink for sink in sinks):
+                            out.close()
+                    if self.status_stream is not None:
+                        self._print_status(final=True)
         return LiveSummary((time.monotonic_ns() - t0) / 1e9, self.stats.as_dict(),
                            [r.status() for r in self.readers.values()], self._logs)
 

@@ -221,45 +221,28 @@ def state_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed
 
 
 def render_to_video(frames, face, out, fps: float, size: int, platform: str | None = None,
-                    total: int | None = None, progress: bool = False) -> int:
-    """Render (k, t_ns, vertices) frames in this thread and encode them on another (a small bounded
-    queue keeps order and memory), to an MP4 or a PNG folder. Returns the number of frames written."""
-    import queue
+                    total: int | None = None, progress: bool = False, sinks=()) -> int:
+    """Render (k, t_ns, vertices) frames through the frame driver, every frame in order, to an MP4 or a
+    PNG folder (encoded on its own thread) and any other `sinks`. Returns the number of frames written."""
     import sys
-    import threading
 
     from tqdm import tqdm
 
-    from fas_control.render import Renderer, VideoWriter
+    from fas_control.outputs import Frame
+    from fas_control.outputs.driver import FrameDriver
+    from fas_control.outputs.video import VideoOutput
 
-    writer = VideoWriter(out, fps)
-    images: queue.Queue = queue.Queue(maxsize=8)
-    failure: list[BaseException] = []
-
-    def encode():
-        while (image := images.get()) is not None:
-            if not failure:
-                try:
-                    writer.append(image)
-                except BaseException as exc:  # reported in the rendering thread
-                    failure.append(exc)
-
-    encoder = threading.Thread(target=encode, name="replay-encoder", daemon=True)
-    encoder.start()
+    video = VideoOutput(out, fps)
+    driver = FrameDriver(face, [video, *sinks], (size, size), platform=platform, every_frame=True)
     count = 0
     try:
-        with Renderer(face, size, size, platform=platform) as renderer, \
-                tqdm(total=total, unit="frame", disable=not progress, file=sys.stderr, desc="replay") as bar:
-            for _, _, vertices in frames:
-                if failure:
+        with tqdm(total=total, unit="frame", disable=not progress, file=sys.stderr, desc="replay") as bar:
+            for k, t_ns, vertices in frames:
+                if video.failure is not None:
                     break
-                images.put(renderer.render(vertices).copy())
+                driver.push(Frame(k, t_ns, vertices=vertices))
                 count += 1
                 bar.update(1)
     finally:
-        images.put(None)
-        encoder.join()
-        writer.close()
-    if failure:
-        raise FasError(f"{out}: writing the video failed: {failure[0]}")
+        driver.close()  # raises the video's write failure, naming the file
     return count

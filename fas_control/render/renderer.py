@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 from functools import lru_cache
 from pathlib import Path
 
@@ -307,105 +308,66 @@ class RenderThread:
 
     `on_frame(frame_index, image)`, if given, is called on the render thread after each frame;
     frame_index is the number of the submission that was rendered (0, 1, ...; skipped ones are
-    dropped). Errors on the render thread are raised again by submit/latest/wait/close.
+    dropped). Errors on the render thread are raised again by submit/latest/wait/close. It is the
+    frame driver's render worker (fas_control.outputs.render_worker) with frame numbers.
     """
 
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
                  on_frame=None, start_timeout: float = 60.0, **renderer_options):
-        self._face, self._size = face, (int(width), int(height))
-        self._platform, self._options, self._on_frame = platform, renderer_options, on_frame
+        from fas_control.outputs.render_worker import RenderWorker
+
+        self._on_frame = on_frame
         self._condition = threading.Condition()
-        self._pending: tuple[int, np.ndarray] | None = None
         self._latest: tuple[int, np.ndarray] | None = None
         self._submitted = 0
-        self._error: BaseException | None = None
-        self._ready = False
-        self._stop = False
-        self.gl_renderer: str | None = None
-        self._thread = threading.Thread(target=self._run, name="fas-render", daemon=True)
-        self._thread.start()
-        with self._condition:
-            if not self._condition.wait_for(lambda: self._ready or self._error is not None, start_timeout):
-                raise FasError("render thread: the GL context did not start within "
-                               f"{start_timeout:.0f} s")
-        self._raise_error()
+        self._worker = RenderWorker(face, width, height, self._done, platform=platform,
+                                    start_timeout=start_timeout, **renderer_options)
+        self.gl_renderer: str | None = self._worker.gl_renderer
 
-    def _run(self) -> None:
-        try:
-            renderer = Renderer(self._face, *self._size, platform=self._platform, **self._options)
-        except BaseException as exc:
-            with self._condition:
-                self._error = exc
-                self._condition.notify_all()
-            return
-        self.gl_renderer = renderer.gl_renderer
+    def _done(self, index: int, image: np.ndarray) -> None:
         with self._condition:
-            self._ready = True
+            self._latest = (index, image)
             self._condition.notify_all()
-        try:
-            while True:
-                with self._condition:
-                    self._condition.wait_for(lambda: self._pending is not None or self._stop)
-                    if self._stop:
-                        return
-                    index, vertices = self._pending
-                    self._pending = None
-                image = renderer.render(vertices)
-                with self._condition:
-                    self._latest = (index, image)
-                    self._condition.notify_all()
-                if self._on_frame is not None:
-                    self._on_frame(index, image)
-        except BaseException as exc:
-            with self._condition:
-                self._error = exc
-                self._condition.notify_all()
-        finally:
-            renderer.close()
+        if self._on_frame is not None:
+            self._on_frame(index, image)
 
     def _raise_error(self) -> None:
-        if self._error is not None:
-            error, self._error = self._error, None
-            self._stop = True
-            raise error
+        if self._worker.error is not None:
+            self._worker._raise_error()
 
     def submit(self, vertices) -> int:
         """Queue `vertices` (N, 3) for rendering, replacing any not yet started; returns its index."""
         vertices = np.array(vertices, dtype=np.float64)  # a private copy: the caller may reuse its array
         with self._condition:
-            self._raise_error()
-            if self._stop:
-                raise RuntimeError("RenderThread is closed")
             index = self._submitted
             self._submitted += 1
-            self._pending = (index, vertices)
-            self._condition.notify_all()
+        self._worker.submit(index, vertices)
         return index
 
     def latest(self) -> tuple[int, np.ndarray] | None:
         """(frame_index, image) of the newest finished frame, or None before the first."""
+        self._raise_error()
         with self._condition:
-            self._raise_error()
             return self._latest
 
     def wait(self, index: int, timeout: float | None = None) -> tuple[int, np.ndarray] | None:
         """Block until a frame with frame_index >= index is done; None on timeout."""
+        end = None if timeout is None else time.monotonic() + timeout
         with self._condition:
-            self._condition.wait_for(
-                lambda: self._error is not None or (self._latest is not None and self._latest[0] >= index)
-                or (self._stop and self._pending is None), timeout)
-            self._raise_error()
-            return self._latest if self._latest is not None and self._latest[0] >= index else None
+            while not (self._latest is not None and self._latest[0] >= index):
+                if self._worker.error is not None or (self._worker.idle and self._submitted <= index):
+                    break
+                left = 0.05 if end is None else min(0.05, end - time.monotonic())
+                if left <= 0:
+                    break
+                self._condition.wait(left)
+            latest = self._latest
+        self._raise_error()
+        return latest if latest is not None and latest[0] >= index else None
 
     def close(self, timeout: float = 10.0) -> None:
         """Stop the thread (dropping a frame not yet started) and free the GL context."""
-        with self._condition:
-            self._stop = True
-            self._condition.notify_all()
-        if self._thread is not threading.current_thread():
-            self._thread.join(timeout)
-        with self._condition:
-            self._raise_error()
+        self._worker.close(drain=False, timeout=timeout)
 
     def __enter__(self) -> "RenderThread":
         return self
