@@ -25,6 +25,9 @@ def add_arguments(p):
     p.add_argument("--seconds", type=float, help="stop after this many seconds")
     p.add_argument("--summary", metavar="FILE", help="write the take's summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no status line")
+    from fas_control.outputs.actuators import add_actuator_arguments
+
+    add_actuator_arguments(p)
 
 
 def run(args):
@@ -50,6 +53,12 @@ def run(args):
             print(f"preview: {preview.url}", file=sys.stderr)
         if args.video:
             outputs.append(VideoOutput(args.video, args.fps))
+        actuators = []
+        if args.actuators:
+            from fas_control.outputs.actuators import open_bank
+
+            actuators.append(open_bank(args.actuators, pipeline, args.actuator_output))
+            outputs.append(actuators[-1])  # closed with the others on a failed start
         readers = open_readers(specs)
     except BaseException:
         for out in outputs:
@@ -57,7 +66,12 @@ def run(args):
         raise
     header = {"mapping": str(args.mapping), "face": args.face, "resolution": args.resolution,
               "rig": getattr(pipeline.rig, "name", None)}
+    if actuators:
+        outputs.remove(actuators[0])
+        header["actuators"] = str(args.actuators)
     session = LiveSession(pipeline, readers, fps=args.fps, outputs=outputs, record_path=args.record,
+                          actuators=actuators, arm=args.arm,
+                          lost_device_s=actuators[0].config.lost_device_s if actuators else None,
                           header=header, size=(args.size, args.size),
                           status_stream=None if args.quiet else sys.stderr)
     with stop_on_signals(session.stop_event):

@@ -39,7 +39,8 @@ class LiveSession:
     def __init__(self, pipeline: Pipeline, readers: dict, fps: float = 60.0, outputs=(),
                  record_path=None, header: dict | None = None, size: tuple[int, int] = (512, 512),
                  render: bool | None = None, status_every: float = 1.0, status_stream=None, takes_dir="takes",
-                 frame_taps=(), early_start: bool = True, actuators=(), lost_device_s: float | None = None):
+                 frame_taps=(), early_start: bool = True, actuators=(), lost_device_s: float | None = None,
+                 arm: bool = False):
         self.pipeline, self.readers, self.fps = pipeline, dict(readers), float(fps)
         self.outputs, self.size, self.render = list(outputs), size, render
         self.record_path = Path(record_path) if record_path else None
@@ -51,6 +52,7 @@ class LiveSession:
         self.actuators = list(actuators)  # servo sinks (fas_control.outputs.actuators): own rate, input-driven
         self.servo_hz = max((a.rate_hz for a in self.actuators), default=0.0)
         self.lost_device_s = lost_device_s  # a device lost this long sends the actuators home (None: never)
+        self.arm = arm  # arm the actuators at the start (else an action:arm binding does)
         self._early: list[ControlEvent] = []  # applied on arrival (actuators), not yet shown in a frame
         self._driver = None
         self._servo_next: int | None = None
@@ -230,7 +232,7 @@ class LiveSession:
         if self._writer is not None:
             self._writer.write_record("start", t_ns=t0, fps=self.fps)
         if self.actuators:
-            self._actuate(t0, "step")
+            self._actuate(t0, "arm" if self.arm else "step")
             self._servo_next = t0 + int(1e9 / self.servo_hz)
         end_ns = None if duration_s is None else t0 + int(duration_s * 1e9)
         next_status = t0 + int(self.status_every * 1e9)
@@ -304,4 +306,7 @@ class LiveSession:
         return status_line(self.stats, [r.status() for r in self.readers.values()])
 
     def status(self) -> dict:
-        return {**self.stats.as_dict(), "devices": {a: vars(r.status()) for a, r in self.readers.items()}}
+        status = {**self.stats.as_dict(), "devices": {a: vars(r.status()) for a, r in self.readers.items()}}
+        if self.actuators:
+            status["actuators"] = [a.status() for a in self.actuators]
+        return status

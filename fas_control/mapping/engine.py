@@ -115,6 +115,11 @@ class MappingEngine:
         self._last_event[key] = event
         return actions
 
+    def last_value(self, device: str, control: str) -> float | None:
+        """The normalised value of a control's latest event (None before any)."""
+        event = self._last_event.get((device, control))
+        return None if event is None else float(event.value)
+
     def tick(self, t_ns: int) -> None:
         """Let smoothing filters settle up to t_ns (no effect without smoothing)."""
         for item in self.live:

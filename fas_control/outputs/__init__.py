@@ -10,6 +10,8 @@ from .base import ACTIVATIONS, IMAGE, SCHEMES, VERTICES, Frame, Output, register
 
 # scheme -> module that registers it (imported on first use, so GL, serial or network code loads lazily)
 MODULES = {"video": "video", "png": "png", "preview": "preview", "window": "window", "osc": "osc"}
+# actuator controller scheme -> module whose `Transport(rest, actuators)` drives it (docs/actuators.md)
+ACTUATOR_SCHEMES = {"maestro": "maestro", "pca9685": "pca9685", "dmx": "enttec", "sacn": "sacn", "artnet": "artnet"}
 
 __all__ = ["Frame", "Output", "register", "open_output", "SCHEMES", "ACTIVATIONS", "VERTICES", "IMAGE"]
 

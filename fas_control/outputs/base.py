@@ -21,6 +21,7 @@ class Frame:
     jaw: float = 0.0
     vertices: np.ndarray | None = None
     image: np.ndarray | None = None
+    inputs: Callable | None = None  # (device, control) -> latest normalised value or None
 
 
 class Output:

@@ -88,6 +88,8 @@ class FrameDriver:
         if not self.servo_sinks:
             return
         frame = Frame(-1, t_ns, pipeline.state)
+        engine = getattr(pipeline, "engine", None)
+        frame.inputs = engine.last_value if engine is not None else None
         frame.activations, frame.jaw = pipeline.activations()
         if self.servo_wants_vertices:  # a landmark source: the deformed mesh
             frame.vertices = pipeline.deformer.deform(frame.activations, frame.jaw)
