@@ -9,7 +9,7 @@ from fas_control.configfile import parse_toml
 from fas_control.errors import ConfigError, ConfigErrors, FasError
 from fas_control.paths import REPO_ROOT, config_path
 
-KINDS = ("mapping", "rig", "au library", "emotions", "device profile", "landmarks")
+KINDS = ("mapping", "rig", "au library", "emotions", "device profile", "landmarks", "actuators")
 
 
 def add_arguments(parser) -> None:
@@ -42,6 +42,8 @@ def expand(names) -> list[Path]:
 
 def detect_kind(data: dict) -> str | None:
     """Which kind of config a parsed TOML file is, from its tables."""
+    if "actuator" in data:
+        return "actuators"
     if "devices" in data or "binding" in data:
         return "mapping"
     if "muscle" in data or "jaw" in data:
@@ -144,7 +146,17 @@ def _check_landmarks(path: Path, data: dict) -> None:
         raise ConfigErrors(problems)
 
 
-CHECKERS = {"mapping": _check_mapping, "rig": _check_rig, "au library": _check_library,
+def _check_actuators(path: Path, data: dict) -> None:
+    from fas_control.mapping.config import names_for_face
+    from fas_control.outputs.actuator_config import load_actuators
+    muscles, aus, emotions = names_for_face("default")
+    from fas_control.model.faces import load_face  # landmarks every face provides (docs/architecture.md)
+    face, _ = load_face("default", resolution=200)
+    load_actuators(path, {"au": {str(a) for a in aus} if aus else None, "muscle": muscles,
+                          "emotion": emotions, "landmark": set(face.landmarks)})
+
+
+CHECKERS = {"actuators": _check_actuators, "mapping": _check_mapping, "rig": _check_rig, "au library": _check_library,
             "emotions": _check_emotions, "device profile": _check_profile, "landmarks": _check_landmarks}
 
 

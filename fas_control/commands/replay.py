@@ -28,9 +28,11 @@ def add_arguments(p):
     out.add_argument("--headless", action="store_true", help="real time without display (timing only)")
     p.add_argument("--host", default="127.0.0.1", help="preview address")
     p.add_argument("--quiet", action="store_true", help="no progress bar or notes")
+    from fas_control.outputs.actuators import add_actuator_arguments
     from fas_control.render import add_gl_argument
 
     add_gl_argument(p)
+    add_actuator_arguments(p)
 
 
 def _load(args):
@@ -52,6 +54,8 @@ def _load(args):
 
 def run(args):
     take, pipeline, fps = _load(args)
+    if getattr(args, "actuators", None):
+        return replay_actuators(take, pipeline, args)
     if args.out:
         return render_offline(take, pipeline, fps, args)
     return replay_realtime(take, pipeline, fps, args)
@@ -112,4 +116,38 @@ def replay_realtime(take, pipeline, fps, args) -> int:
         driver.close()
     if not args.quiet:
         print(f"replay: {shown} frames shown, {skipped} late frames skipped", file=sys.stderr)
+    return 0
+
+
+def replay_actuators(take, pipeline, args) -> int:
+    """Drive the actuators in real time from the take: its own actuator evaluations when it has them
+    (the same command stream as live, bit for bit), else on the bank's steady grid; then park them."""
+    from fas_control.errors import FasError
+    from fas_control.live.setup import stop_on_signals
+    from fas_control.outputs.actuator_replay import park, replay_to_actuators
+    from fas_control.outputs.actuators import open_bank
+    from fas_control.outputs.driver import FrameDriver
+    from fas_control.outputs.preview import PreviewServer
+    from fas_control.outputs.window import WindowOutput
+
+    if args.out or args.from_s is not None or args.to_s is not None:
+        raise FasError("--actuators replays the whole take in real time: drop --out, --from and --to")
+    import threading
+
+    bank = open_bank(args.actuators, pipeline, args.actuator_output)
+    outputs = [bank]
+    if args.window:
+        outputs.append(WindowOutput(title=f"fas-control replay {args.log}"))
+    elif args.preview is not None:
+        outputs.append(PreviewServer(args.preview, args.host))
+    driver = FrameDriver(pipeline.face, outputs, (args.size, args.size))
+    stop = threading.Event()
+    try:
+        with stop_on_signals(stop):
+            n = replay_to_actuators(take, pipeline, driver, speed=args.speed, arm=args.arm, stop=stop)
+    finally:
+        park(pipeline, driver, bank.last_t + int(1e9 / bank.rate_hz) if bank.last_t is not None else time.monotonic_ns())
+        driver.close()
+    if not args.quiet:
+        print(f"replay: {n} actuator frames sent", file=sys.stderr)
     return 0

@@ -19,7 +19,8 @@ from ..configfile import parse_toml
 
 TARGET_RANGES = {"au": (0.0, 1.0), "muscle": (0.0, 2.0), "jaw": (0.0, 4.0), "emotion": (0.0, 1.0)}
 ACTIONS = ("record_au", "select_slot", "record_selected", "reset", "snapshot", "recall",
-           "record_start", "record_stop", "record_toggle", "layer")
+           "record_start", "record_stop", "record_toggle", "layer",
+           "estop", "arm", "disarm")  # the last three: the actuators (docs/actuators.md)
 BUTTON_MODES = ("momentary", "toggle", "trigger")
 COMBINE_RULES = ("sum", "max")
 TOP_KEYS = ("name", "description", "face", "combine", "devices", "binding")

@@ -219,6 +219,8 @@ class MappingEngine:
             return self._record(name == "record_start")
         if name == "record_au":
             return [Action("record_au", {"slot": b.slot})]
+        if name in ("estop", "arm", "disarm"):
+            return [Action(name)]
         if name == "select_slot":
             self.selected_slot = b.slot
         elif name == "record_selected":

@@ -122,7 +122,7 @@ class ActuatorBank(Output):
         self.velocity = np.zeros(len(acts))
         self.armed = False
         self.estopped = False
-        self._last_t: int | None = None
+        self.last_t: int | None = None
         self.steps = 0
         self.controllers = []
         for alias, spec in config.outputs.items():
@@ -184,8 +184,8 @@ class ActuatorBank(Output):
         elif op == "disarm":
             self.armed = False
         target = self.targets(frame) if self.armed else self.limits.default
-        dt = 0.0 if self._last_t is None else (frame.t_ns - self._last_t) / 1e9
-        self._last_t = frame.t_ns if self._last_t is None else max(self._last_t, frame.t_ns)
+        dt = 0.0 if self.last_t is None else (frame.t_ns - self.last_t) / 1e9
+        self.last_t = frame.t_ns if self.last_t is None else max(self.last_t, frame.t_ns)
         self.position, self.velocity = step(self.position, self.velocity, target, dt, self.limits)
         commands = self.commands()
         for c in self.controllers:

@@ -27,7 +27,7 @@ def step(position: np.ndarray, velocity: np.ndarray, target: np.ndarray, dt: flo
     dt = min(max(float(dt), 0.0), MAX_STEP_S)
     target = np.where(np.isfinite(target), target, position)
     target = np.clip(target, limits.lo, limits.hi)
-    if dt == 0.0:
+    if dt < 1e-9:  # no time has passed (events at the same instant): nothing moves
         return position.copy(), velocity.copy()
     gap = target - position
     # the fastest speed toward the target that can still brake to a stop on it, and that lands there this step
