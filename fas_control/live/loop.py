@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -15,6 +16,7 @@ from fas_control.pipeline import Pipeline, frame_time
 from .stats import LiveStats, status_line
 
 log = logging.getLogger("fas_control.live")
+ACTUATOR_SWITCH_INTERVAL_S = 0.0005
 
 
 @dataclass
@@ -57,6 +59,7 @@ class LiveSession:
         self._driver = None
         self._servo_next: int | None = None
         self._lost_since: int | None = None
+        self.servo_lateness_ns: list[int] = []  # per servo frame: sent - its grid time (bench/outputs.py)
         self.stats = LiveStats()
         self.stop_event = threading.Event()
         self._queue: queue.SimpleQueue[ControlEvent] = queue.SimpleQueue()
@@ -188,6 +191,8 @@ class LiveSession:
                 self._actuate(t, "estop")
                 return
         self._actuate(t, "step")
+        if len(self.servo_lateness_ns) < 100_000:
+            self.servo_lateness_ns.append(time.monotonic_ns() - t)
 
     def _park(self, timeout_s: float = 5.0) -> None:
         """Send every actuator home at its limited speed and disarm, stepping until they are there."""
@@ -214,6 +219,9 @@ class LiveSession:
         """Run until stop_event is set (Ctrl-C, SIGTERM, a window closed) or for duration_s seconds."""
         from fas_control.outputs.driver import FrameDriver
 
+        switch_interval = sys.getswitchinterval()
+        if self.actuators:  # a busy render thread hands the GIL over within 0.5 ms, not 5: servo commands wait less
+            sys.setswitchinterval(ACTUATOR_SWITCH_INTERVAL_S)
         self._t0 = time.monotonic_ns()
         if self.record_path is not None:
             self._start_log(self.record_path)
@@ -293,6 +301,7 @@ class LiveSession:
                             out.close()
                     if self.status_stream is not None:
                         self._print_status(final=True)
+                    sys.setswitchinterval(switch_interval)
         return LiveSummary((time.monotonic_ns() - t0) / 1e9, self.stats.as_dict(),
                            [r.status() for r in self.readers.values()], self._logs)
 

@@ -14,6 +14,7 @@ import numpy as np
 from .base import ACTIVATIONS, IMAGE, VERTICES, Frame
 
 log = logging.getLogger("fas_control.outputs")
+RENDER_NICE = 5  # with actuators, pixels give way to servo commands when the CPU is short
 
 
 def _needs(sink) -> frozenset:
@@ -44,7 +45,7 @@ class FrameDriver:
             from .render_worker import RenderWorker
 
             self._worker = RenderWorker(face, size[0], size[1], self._rendered, platform=platform,
-                                        merge=self._merge,
+                                        merge=self._merge, nice=RENDER_NICE if self.servo_sinks else 0,
                                         on_superseded=stats.frame_superseded if stats is not None else None)
         self.rendered = 0
 

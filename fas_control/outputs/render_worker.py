@@ -5,6 +5,7 @@ Latest wins (live: a frame not started when a newer one comes is superseded) or,
 this one renders). Errors on the render thread are raised again by `submit` and `close`."""
 from __future__ import annotations
 
+import os
 import threading
 
 import numpy as np
@@ -17,9 +18,10 @@ class RenderWorker:
     folds a superseded frame's tag into the one replacing it."""
 
     def __init__(self, face, width: int, height: int, on_frame, platform: str | None = None, merge=None,
-                 on_superseded=None, start_timeout: float = 60.0, **renderer_options):
+                 on_superseded=None, start_timeout: float = 60.0, nice: int = 0, **renderer_options):
         self._face, self._size, self._platform, self._options = face, (int(width), int(height)), platform, renderer_options
         self._on_frame, self._merge, self._on_superseded = on_frame, merge, on_superseded
+        self._nice = nice  # > 0: the render thread yields the CPU to the frame loop and the actuators
         self._cond = threading.Condition()
         self._job: tuple | None = None  # (tag, vertices or None)
         self._rendering = False
@@ -66,6 +68,11 @@ class RenderWorker:
     def _run(self):
         from fas_control.render.renderer import Renderer
 
+        if self._nice > 0 and hasattr(os, "setpriority"):
+            try:  # Linux: a thread is a task with its own nice value
+                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), os.getpriority(os.PRIO_PROCESS, 0) + self._nice)
+            except OSError:
+                pass
         try:
             renderer = Renderer(self._face, *self._size, platform=self._platform, **self._options)
         except BaseException as exc:  # raised again in the constructor's thread

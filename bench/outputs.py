@@ -1,0 +1,215 @@
+"""Actuator output benchmark (issue 11 point 6): input event -> servo command on the wire, and servo frame steadiness.
+
+Every figure is printed next to a baseline measured in the same run, as a ratio:
+- command latency p50/p99: from the moment a simulated serial box (a real pty, sim/serial_box.py)
+  writes a step change until the Maestro twin (a real pty, sim/maestro_box.py) has read the first
+  servo command that moved because of it, through the real SerialReader, mapping, AU resolver,
+  actuator bank and LiveSession at 60 fps while the face renders at 512x512 (so rendering competes);
+  vs a bare pyserial write of a Set Target into the same twin (write -> twin read), in the same run;
+- servo frame lateness (sent - its 50 Hz grid time) p50/p99/max and the frame interval's standard
+  deviation; vs a bare Python thread that sleeps to the same grid and does a pyserial write.
+Targets: command latency p99 under 2 ms; servo frames at a steady 50 Hz.
+
+    .venv/bin/python bench/outputs.py [--quick] [--seconds 10]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import threading
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+ACTUATORS = """name = "bench"
+rate_hz = 50
+[outputs]
+box = "maestro:{path}"
+[[actuator]]
+name = "smile"
+output = "box"
+channel = 0
+source = "AU12"
+min_us = 1000
+max_us = 2000
+default_us = 1000
+max_speed = 10000000   # no speed limit worth the name: a step shows in the first command
+max_accel = 1000000000
+"""
+
+
+class ChildTwin:
+    """The Maestro twin in its own process (a real controller is another machine: it must not share our GIL)."""
+
+    CODE = ("import sys, json; sys.path.insert(0, sys.argv[1]); from sim.maestro_box import MaestroBox\n"
+            "t = MaestroBox(); print(t.path, flush=True); sys.stdin.readline()\n"
+            "print(json.dumps([(c.t_ns, c.channel, c.value) for c in t.targets()]), flush=True); t.close()\n")
+
+    def __init__(self):
+        import subprocess
+
+        self.proc = subprocess.Popen([sys.executable, "-c", self.CODE, str(Path(__file__).resolve().parent.parent)],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        self.path = self.proc.stdout.readline().strip()
+
+    def finish(self) -> list[tuple[int, int, int]]:
+        import json
+
+        self.proc.stdin.write("stop\n")
+        self.proc.stdin.flush()
+        commands = json.loads(self.proc.stdout.readline())
+        self.proc.wait(10)
+        return commands
+
+
+def ms(a, q):
+    return float(np.percentile(a, q) / 1e6) if len(a) else float("nan")
+
+
+def bare_write_latency(n: int) -> np.ndarray:
+    """pyserial write of one Set Target -> the twin has read it (ns)."""
+    import serial
+
+    from fas_control.outputs.maestro import encode_targets
+
+    twin = ChildTwin()
+    port = serial.Serial(twin.path, 115200, timeout=0.2)
+    sent = []
+    for i in range(n):
+        t = time.monotonic_ns()
+        port.write(encode_targets([1], [4000 + i]))
+        sent.append(t)
+        time.sleep(np.random.default_rng(i).uniform(0.004, 0.012))
+    time.sleep(0.2)
+    port.close()
+    got = {value: t for t, ch, value in twin.finish() if ch == 1}
+    return np.array([got[4000 + i] - t for i, t in enumerate(sent) if 4000 + i in got])
+
+
+def bare_grid(seconds: float, rate: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
+    """This thread sleeps to a 50 Hz grid and writes a Set Target: lateness and intervals (ns)."""
+    import serial
+
+    from fas_control.outputs.maestro import encode_targets
+
+    twin = ChildTwin()
+    port = serial.Serial(twin.path, 115200, timeout=0.2)
+    period = int(1e9 / rate)
+    late, sent = [], []
+    t = time.monotonic_ns() + period
+    end = t + int(seconds * 1e9)
+    while t < end:
+        time.sleep(max(0.0, (t - time.monotonic_ns()) / 1e9))
+        port.write(encode_targets([2], [6000]))
+        now = time.monotonic_ns()
+        late.append(now - t)
+        sent.append(now)
+        t += period
+    port.close()
+    twin.finish()
+    return np.array(late), np.diff(sent)
+
+
+def live_run(seconds: float, size: int) -> dict:
+    from fas_control.live import LiveSession
+    from fas_control.live.setup import open_readers
+    from fas_control.outputs.actuators import open_bank
+    from fas_control.pipeline import Pipeline
+    from sim.serial_box import SerialBox
+
+    twin = ChildTwin()
+    box = SerialBox("text", "idle")
+    folder = Path(tempfile.mkdtemp(prefix="fas-bench-outputs-"))
+    mapping = folder / "map.toml"
+    mapping.write_text(f'[devices]\nbox = {{ spec = "serial:{box.path}?protocol=text" }}\n'
+                       '[[binding]]\ncontrol = "box.pot0"\ntarget = "AU12"\n')
+    (folder / "act.toml").write_text(ACTUATORS.format(path=twin.path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pipeline = Pipeline.build("default", mapping_path=mapping)
+    bank = open_bank(folder / "act.toml", pipeline)
+    readers = open_readers({"box": f"serial:{box.path}?protocol=text"})
+    session = LiveSession(pipeline, readers, fps=60, actuators=[bank], arm=True, render=True, size=(size, size))
+    out = {}
+    thread = threading.Thread(target=lambda: out.update(summary=session.run()), daemon=True)
+    thread.start()
+    end = time.monotonic() + 30
+    while readers["box"].status().state != "connected" and time.monotonic() < end:
+        time.sleep(0.01)
+    time.sleep(1.0)
+    rng = np.random.default_rng(3)
+    steps = []  # (write ns, index of the first twin command after it)
+    end = time.monotonic() + seconds
+    j = 0
+    lateness_from = len(session.servo_lateness_ns)
+    while time.monotonic() < end:
+        raw = 100 + (j * 397) % 800
+        data = box.encode([raw, 0, 0, 0, 0, 0])
+        t = time.monotonic_ns()
+        box.write(data)
+        steps.append(t)
+        j += 1
+        time.sleep(rng.uniform(0.04, 0.08))  # random phases against the frame and servo grids
+    time.sleep(0.3)
+    stats = session.stats.as_dict()
+    session.stop_event.set()
+    thread.join(30)
+    box.close()
+    commands = [(t, v) for t, ch, v in twin.finish() if ch == 0]
+    times = [t for t, _ in commands]
+    lat = []
+    import bisect
+
+    for n, t in enumerate(steps):
+        end_t = steps[n + 1] if n + 1 < len(steps) else float("inf")
+        i = bisect.bisect_right(times, t)
+        prior = commands[i - 1][1] if i else None
+        moved = next((ct for ct, v in commands[i:] if ct < end_t and v != prior), None)
+        if moved is not None:
+            lat.append(moved - t)
+    late = np.array(session.servo_lateness_ns[lateness_from:])
+    return {"lat": np.array(lat), "steps": len(steps), "late": late, "fps": stats["fps"],
+            "frames_rendered": stats["frames_rendered"]}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--seconds", type=float, default=None)
+    parser.add_argument("--size", type=int, default=512)
+    args = parser.parse_args(argv)
+    seconds = args.seconds or (3.0 if args.quick else 10.0)
+    print(f"bench/outputs.py: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}", flush=True)
+    bare = bare_write_latency(100 if args.quick else 400)
+    grid_late, grid_iv = bare_grid(min(seconds, 5.0))
+    live = live_run(seconds, args.size)
+    lat, late = live["lat"], live["late"]
+    iv = np.diff(np.arange(len(late)) * 20e6 + late) if len(late) > 1 else np.array([])
+    rows = [
+        ("command latency p50 (ms), input write -> twin read", ms(lat, 50), ms(bare, 50), "-", None),
+        ("command latency p99 (ms)", ms(lat, 99), ms(bare, 99), "< 2 ms", ms(lat, 99) < 2.0),
+        ("servo frame lateness p50 (ms)", ms(late, 50), ms(grid_late, 50), "-", None),
+        ("servo frame lateness p99 (ms)", ms(late, 99), ms(grid_late, 99), "-", None),
+        ("servo frame lateness max (ms)", float(late.max() / 1e6) if len(late) else float("nan"),
+         float(grid_late.max() / 1e6), "-", None),
+        ("servo frame interval std (ms), 50 Hz", float(np.std(iv) / 1e6) if len(iv) else float("nan"),
+         float(np.std(grid_iv) / 1e6), "-", None),
+    ]
+    print(f"\nlive loop at 60 fps rendering {args.size}x{args.size} ({live['fps']:.1f} fps, "
+          f"{live['frames_rendered']} frames), {live['steps']} steps, {len(lat)} measured; "
+          f"{len(late)} servo frames. Baseline: bare pyserial write into the same twin.")
+    print(f"{'figure':52s} {'measured':>9s} {'baseline':>9s} {'ratio':>7s} {'target':>8s} {'met':>4s}")
+    for name, m, b, target, met in rows:
+        ratio = m / b if b and np.isfinite(b) and np.isfinite(m) else float("nan")
+        print(f"{name:52s} {m:9.3f} {b:9.3f} {ratio:7.2f} {target:>8s} {'-' if met is None else ('yes' if met else 'no'):>4s}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
