@@ -35,3 +35,7 @@ def test_demo_writes_video_sheet_log_and_summary(tmp_path):
     sheet = iio.imread(out / "demo-sheet.png")
     assert sheet.ndim == 3 and sheet.shape[0] > 256 and sheet.std() > 10
     assert "frames computed" in proc.stdout
+
+    plot = iio.imread(summary["servo_plot"])  # every servo of the head, commanded and simulated
+    assert plot.ndim == 3 and plot.shape[0] > 600 and plot.std() > 10
+    assert any(r.get("type") == "actuate" for r in take.records)

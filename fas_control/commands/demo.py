@@ -14,6 +14,15 @@ from pathlib import Path
 from fas_control.paths import config_path
 
 DEMO_MAPPING = "demo.toml"
+DEMO_ACTUATORS = "maestro-head.toml"
+
+
+def summary_start(log_path) -> int | None:
+    """The take's start time (its header's start_ns), for the plot's time axis."""
+    import json
+
+    with open(log_path) as fh:
+        return json.loads(fh.readline()).get("start_ns")
 
 
 def add_arguments(p):
@@ -24,6 +33,10 @@ def add_arguments(p):
     p.add_argument("--size", type=int, default=512, help="video frame size in pixels (square)")
     p.add_argument("--resolution", type=int, help="default-face vertex count")
     p.add_argument("--no-sheet", action="store_true", help="skip the AU contact sheet")
+    from fas_control.outputs.actuators import add_actuator_arguments
+
+    add_actuator_arguments(p)
+    p.add_argument("--no-servos", action="store_true", help="do not drive the simulated Maestro (and no plot)")
 
 
 def run(args):
@@ -42,14 +55,39 @@ def run(args):
     print(f"demo: live take ({args.seconds:g} s, {args.live_fps:g} fps) from a simulated fader box and "
           f"microcontroller -> {log_path}", file=sys.stderr)
     pipeline = Pipeline.build("default", mapping_path=mapping_path, resolution=args.resolution)
+    twin, actuators = None, []
+    if not args.no_servos:
+        from fas_control.outputs.actuators import open_bank
+        from sim.maestro_box import MaestroBox
+
+        head = args.actuators or config_path("actuators", DEMO_ACTUATORS)
+        overrides = args.actuator_output
+        if not overrides and not args.actuators:
+            twin = MaestroBox()
+            overrides = [f"head=maestro:{twin.path}"]
+            print(f"demo: driving a simulated Maestro 12 ({head}) on {twin.path}", file=sys.stderr)
+        actuators = [open_bank(head, pipeline, overrides)]
     readers = open_readers(device_specs(pipeline.mapping, {}))
-    session = LiveSession(pipeline, readers, fps=args.live_fps, record_path=log_path, render=True, size=(args.size, args.size),
+    session = LiveSession(pipeline, readers, fps=args.live_fps, record_path=log_path, render=True,
+                          actuators=actuators, arm=bool(actuators) and (args.arm or not args.actuators), size=(args.size, args.size),
                           header={"mapping": str(mapping_path), "face": "default", "resolution": args.resolution,
                                   "rig": getattr(pipeline.rig, "name", None)},
                           status_stream=sys.stderr)
     with stop_on_signals(session.stop_event):
         summary = session.run(duration_s=args.seconds)
 
+    plot = None
+    if twin is not None:
+        import time
+
+        time.sleep(0.2)  # the last servo frames reach the twin
+        from fas_control.outputs.plot import plot_servos
+
+        plot = out / "demo-servos.png"
+        names = {a.channel: a.name for a in actuators[0].config.actuators}
+        plot_servos(list(twin.history), names, plot, t0_ns=summary_start(log_path))
+        twin.close()
+        print(f"demo: servo plot -> {plot}", file=sys.stderr)
     take = read_take(log_path)
     replay, _ = build_pipeline(take)
     video = out / "demo.mp4"
@@ -63,7 +101,8 @@ def run(args):
         write_au_sheet("default", pipeline.library_path, sheet, resolution=args.resolution)
 
     report = {**summary.as_dict(), "video": str(video), "video_frames": written,
-              "sheet": str(sheet) if sheet else None, "log": str(log_path), "log_problems": take.problems}
+              "sheet": str(sheet) if sheet else None,
+              "servo_plot": str(plot) if plot else None, "log": str(log_path), "log_problems": take.problems}
     (out / "summary.json").write_text(json.dumps(report, indent=1) + "\n")
     stats = summary.stats
     print(f"demo: {stats['frames_computed']} frames computed, {stats['frames_rendered']} rendered live at "
