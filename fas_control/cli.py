@@ -21,6 +21,7 @@ COMMANDS = {
     "export": "export",
     "live": "live",
     "demo": "demo",
+    "actuator": "actuator",
 }
 
 

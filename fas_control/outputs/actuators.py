@@ -183,10 +183,14 @@ class ActuatorBank(Output):
             self.armed, self.estopped = False, True
         elif op == "disarm":
             self.armed = False
-        target = self.targets(frame) if self.armed else self.limits.default
-        dt = 0.0 if self.last_t is None else (frame.t_ns - self.last_t) / 1e9
-        self.last_t = frame.t_ns if self.last_t is None else max(self.last_t, frame.t_ns)
-        self.position, self.velocity = step(self.position, self.velocity, target, dt, self.limits)
+        return self.move_to(frame.t_ns, self.targets(frame) if self.armed else self.limits.default)
+
+    def move_to(self, t_ns: int, target: np.ndarray) -> np.ndarray:
+        """Step toward explicit targets (output units) under the limits and send; returns the commands."""
+        dt = 0.0 if self.last_t is None else (t_ns - self.last_t) / 1e9
+        self.last_t = t_ns if self.last_t is None else max(self.last_t, t_ns)
+        self.position, self.velocity = step(self.position, self.velocity, np.asarray(target, dtype=float), dt,
+                                            self.limits)
         commands = self.commands()
         for c in self.controllers:
             c.send(commands)
