@@ -22,6 +22,8 @@ def add_arguments(p):
     out.add_argument("--headless", action="store_true", help="no display output (tests, recording)")
     p.add_argument("--host", default="127.0.0.1", help="preview address (default 127.0.0.1 only)")
     p.add_argument("--video", metavar="FILE", help="also write the rendered frames to an MP4 or PNG folder")
+    p.add_argument("--output", action="append", metavar="SPEC", help="another sink, e.g. osc:127.0.0.1:9000 "
+                   "or png:FOLDER (repeatable; docs/actuators.md)")
     p.add_argument("--seconds", type=float, help="stop after this many seconds")
     p.add_argument("--summary", metavar="FILE", help="write the take's summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no status line")
@@ -53,6 +55,10 @@ def run(args):
             print(f"preview: {preview.url}", file=sys.stderr)
         if args.video:
             outputs.append(VideoOutput(args.video, args.fps))
+        for spec in args.output or ():
+            from fas_control.outputs import open_output
+
+            outputs.append(open_output(spec, fps=args.fps))
         actuators = []
         if args.actuators:
             from fas_control.outputs.actuators import open_bank
