@@ -1,12 +1,14 @@
 """The per-frame computation shared by live input and replay: events -> mapping -> AUs -> muscles -> mesh."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
 
+from .errors import FasError
 from .events import ControlEvent
 from .paths import config_path
 from .state import FaceState
@@ -37,6 +39,9 @@ class Pipeline:
     emotions: dict | None = None
     mapping: object | None = None
     manual_state: FaceState = field(default_factory=FaceState)
+    bad_states: int = 0  # frames whose state gave no finite mesh (the last good one was shown)
+    last_problem: str = ""
+    _last_good: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, face_spec: str = "default", mapping_path=None, resolution: int | None = None,
@@ -87,6 +92,14 @@ class Pipeline:
             return []
         return list(self.engine.handle(event) or [])
 
+    def feed_frame(self, events: list[ControlEvent]) -> list:
+        """Apply one frame's events coalesced (feed_frame below); returns the actions."""
+        return feed_frame(self, events)
+
+    def continuous(self, device: str, control: str) -> bool:
+        """Whether a frame may fold the control's events to the latest (MappingEngine.continuous)."""
+        return self.engine is None or self.engine.continuous(device, control)
+
     def tick(self, t_ns: int) -> None:
         """Advance time-based filters (One Euro smoothing) to a frame's time."""
         if self.engine is not None:
@@ -104,8 +117,25 @@ class Pipeline:
         return dict(state.muscles), float(state.jaw)
 
     def vertices(self) -> np.ndarray:
+        """The deformed mesh; a state that gives no finite mesh (a value the model refuses) is
+        dropped and counted in bad_states, and the face keeps its last good shape."""
         activations, jaw = self.activations()
-        return self.deformer.deform(activations, jaw)
+        numbers = [float(jaw), *map(float, activations.values())]
+        if not all(map(math.isfinite, numbers)):
+            return self._keep_last("a muscle activation or the jaw is not a finite number")
+        try:
+            vertices = self.deformer.deform(activations, jaw)
+        except (FasError, ValueError) as exc:  # the model refuses a value (outside its range)
+            return self._keep_last(str(exc))
+        if not np.isfinite(vertices).all():
+            return self._keep_last("the deformed mesh is not finite")
+        self._last_good = vertices
+        return vertices
+
+    def _keep_last(self, why: str) -> np.ndarray:
+        self.bad_states += 1
+        self.last_problem = why
+        return self._last_good if self._last_good is not None else self.face.vertices
 
 
 def load_emotions_quietly(path: Path, library):
@@ -122,6 +152,20 @@ def load_emotions_quietly(path: Path, library):
         warnings.warn(f"{path}: presets use AUs library {library.rig!r} cannot produce, using the rest: {lacking}",
                       stacklevel=3)
     return emotions
+
+
+def feed_frame(pipeline, events: list[ControlEvent]) -> list:
+    """Feed one frame's events, coalesced (fas_control.events_buffer.coalesce: each continuous
+    control's latest value, relative steps summed), as live input and replay both do; returns the
+    actions. `pipeline` needs feed(event) and may offer continuous(device, control)."""
+    if not events:
+        return []
+    from .events_buffer import coalesce
+
+    actions = []
+    for event in coalesce(events, getattr(pipeline, "continuous", None)):
+        actions.extend(pipeline.feed(event) or ())
+    return actions
 
 
 def frame_time(start_ns: int, k: int, fps: float) -> int:
@@ -143,9 +187,11 @@ def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start
     i, k = 0, 0
     while True:
         t = frame_time(start_ns, k, fps)
-        while i < len(ordered) and ordered[i].t_ns <= t:
-            pipeline.feed(ordered[i])
-            i += 1
+        j = i
+        while j < len(ordered) and ordered[j].t_ns <= t:
+            j += 1
+        feed_frame(pipeline, ordered[i:j])
+        i = j
         pipeline.tick(t)
         if first_ns is None or t >= first_ns:
             yield k, t, pipeline.vertices() if sample is None else sample(pipeline)
@@ -164,11 +210,15 @@ class FrameMark:
 
 def frames_from_marks(items: Iterable[ControlEvent | FrameMark], pipeline: Pipeline,
                       first_ns: int | None = None) -> Iterator[tuple[int, int, np.ndarray]]:
-    """Replay a live take exactly: events in log order, one frame at each logged frame mark."""
+    """Replay a live take exactly: the events logged before each frame mark are that frame's batch
+    (fed as the live loop fed them, pipeline.feed_frame), one frame at each logged frame mark."""
+    batch: list[ControlEvent] = []
     for item in items:
         if isinstance(item, FrameMark):
+            feed_frame(pipeline, batch)
+            batch = []
             pipeline.tick(item.t_ns)
             if first_ns is None or item.t_ns >= first_ns:
                 yield item.k, item.t_ns, pipeline.vertices()
         else:
-            pipeline.feed(item)
+            batch.append(item)

@@ -27,6 +27,9 @@ class CountingPipeline:
         self.fed.append(event)
         return []
 
+    def continuous(self, device, control):
+        return False  # no coalescing: every event is counted
+
     def tick(self, t_ns):
         pass
 

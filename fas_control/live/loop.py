@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import logging
-import queue
 import threading
 import time
 from dataclasses import dataclass, field
@@ -11,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from fas_control.events import ControlEvent
+from fas_control.events_buffer import EventBuffer
 from fas_control.pipeline import Pipeline, frame_time
 
 from .stats import LiveStats, status_line
@@ -127,10 +127,12 @@ class LiveSession:
         self.early_start = early_start
         self.stats = LiveStats()
         self.stop_event = threading.Event()
-        self._queue: queue.SimpleQueue[ControlEvent] = queue.SimpleQueue()
+        self._buffer = EventBuffer()  # bounded: a flood is dropped and counted past its capacity
+        self._dropped_logged = 0
+        self.pipeline_errors = 0  # frames whose computation raised (the last good face was shown)
+        self._reported: set[str] = set()
         self._writer = None
         self._logs: list[Path] = []
-        self._pending: list[ControlEvent] = []
 
     # --- the take log --------------------------------------------------------------------------
     def _start_log(self, path: Path | None = None) -> None:
@@ -179,19 +181,7 @@ class LiveSession:
     # --- the loop ------------------------------------------------------------------------------
     def _drain(self, deadline_ns: int) -> list[ControlEvent]:
         """Events that arrived by the deadline, in arrival order; later ones wait for the next frame."""
-        while True:
-            try:
-                self._pending.append(self._queue.get_nowait())
-            except queue.Empty:
-                break
-        if not self._pending:
-            return []
-        self._pending.sort(key=lambda e: e.t_ns)
-        n = 0
-        while n < len(self._pending) and self._pending[n].t_ns <= deadline_ns:
-            n += 1
-        due, self._pending = self._pending[:n], self._pending[n:]
-        return due
+        return self._buffer.take(deadline_ns)
 
     def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, worker) -> int | None:
         """Wait for the frame's deadline and return its time (None when stopped).
@@ -206,22 +196,44 @@ class LiveSession:
                 return deadline
             if self.stop_event.is_set():
                 return None
-            onset = self.early_start and bool(self._pending) and now - last_input_frame_ns >= period_ns
+            onset = self.early_start and bool(self._buffer) and now - last_input_frame_ns >= period_ns
             if onset and (worker is None or worker.idle):
                 return now
             wait_s = min((deadline - now) / 1e9, 0.001 if onset else 0.05)  # onset: poll for the renderer
-            try:
-                self._pending.append(self._queue.get(timeout=wait_s))
-            except queue.Empty:
-                pass
+            self._buffer.wait(wait_s)
 
     def _apply(self, events: list[ControlEvent]) -> None:
-        for event in events:
-            if self._writer is not None:
-                self._writer.write(event)
-            for action in self.pipeline.feed(event):
-                self._perform(action)
+        """Log every event, then feed the frame's events coalesced (one value per moved control)."""
+        if self._writer is not None and events:
+            self._writer.write_many(events)
+        for action in self.pipeline.feed_frame(events):
+            self._perform(action)
         self.stats.events_applied(len(events))
+
+    def _compute(self, due: list[ControlEvent], deadline: int, last_vertices):
+        """Apply the frame's events and compute its face; an error in the pipeline is counted and
+        reported once per kind, and the face keeps its last good shape (the show goes on)."""
+        try:
+            self._apply(due)
+            self.pipeline.tick(deadline)
+            vertices = self.pipeline.vertices()
+        except Exception as exc:  # noqa: BLE001 - a bad value must never end the take
+            self.pipeline_errors += 1
+            message = f"{type(exc).__name__}: {exc}"
+            if message not in self._reported:
+                self._reported.add(message)
+                log.error("frame %d: %s (the face keeps its last good state; the take goes on)",
+                          self.stats.frames_computed, message)
+            vertices = last_vertices if last_vertices is not None else self.pipeline.face.vertices
+        dropped = self._buffer.dropped_total
+        if dropped != self._dropped_logged:
+            if self._dropped_logged == 0:
+                log.warning("input flood: the event buffer is full (%d events); newer events are dropped "
+                            "and counted", self._buffer.capacity)
+            self._dropped_logged = dropped
+            if self._writer is not None:
+                self._writer.write_record("input_dropped", t_ns=deadline, devices=dict(self._buffer.dropped))
+        return vertices
 
     def run(self, duration_s: float | None = None) -> LiveSummary:
         """Run until stop_event is set (Ctrl-C, SIGTERM, a window closed) or for duration_s seconds."""
@@ -230,7 +242,7 @@ class LiveSession:
             self._start_log(self.record_path)
         worker = RenderWorker(self.pipeline.face, *self.size, self.outputs, self.stats) if self.render else None
         for alias, reader in self.readers.items():
-            reader.start(self._queue.put)
+            reader.start(self._buffer.put)
         period_ns = 1e9 / self.fps
         t0 = self._t0 = time.monotonic_ns()
         if self._writer is not None:
@@ -261,9 +273,7 @@ class LiveSession:
                 due = self._drain(deadline)
                 if due:
                     last_input_frame = deadline
-                self._apply(due)
-                self.pipeline.tick(deadline)
-                vertices = self.pipeline.vertices()
+                vertices = self._compute(due, deadline, last_vertices)
                 if self._writer is not None:
                     self._writer.write_record("frame", k=k, t_ns=deadline)
                 self.stats.frame_computed()
@@ -282,7 +292,10 @@ class LiveSession:
         finally:
             for reader in self.readers.values():
                 reader.stop()
-            self._apply(self._drain(2**63 - 1))  # what arrived before the stop is kept
+            try:
+                self._apply(self._drain(2**63 - 1))  # what arrived before the stop is kept
+            except Exception as exc:  # noqa: BLE001 - the log still closes
+                log.error("after the last frame: %s: %s", type(exc).__name__, exc)
             if worker is not None:
                 worker.close()
             self._stop_log()
@@ -290,8 +303,16 @@ class LiveSession:
                 out.close()
             if self.status_stream is not None:
                 self._print_status(final=True)
-        return LiveSummary((time.monotonic_ns() - t0) / 1e9, self.stats.as_dict(),
+        return LiveSummary((time.monotonic_ns() - t0) / 1e9, {**self.stats.as_dict(), **self.faults()},
                            [r.status() for r in self.readers.values()], self._logs)
+
+    def faults(self) -> dict:
+        """What the take survived: input dropped by the full buffer, values dropped as not finite,
+        frames that kept the last good face."""
+        engine = self.pipeline.engine
+        return {"input_dropped": self._buffer.dropped_total,
+                "non_finite_dropped": getattr(engine, "non_finite", 0),
+                "bad_states": getattr(self.pipeline, "bad_states", 0), "pipeline_errors": self.pipeline_errors}
 
     def _print_status(self, final: bool) -> None:
         """Rewrite one line on a terminal; one line per second into a file or pipe."""

@@ -56,6 +56,10 @@ class TakeWriter:
         """Queue one control event for the log; never blocks."""
         self._queue.put(event)
 
+    def write_many(self, events: list[ControlEvent]) -> None:
+        """Queue a batch of control events (one frame's) for the log; never blocks."""
+        self._queue.put(list(events))
+
     def write_record(self, type: str, **fields) -> None:
         """Queue another record, e.g. write_record("frame", k=k, t_ns=deadline)."""
         self._wrote_end = self._wrote_end or type == END
@@ -112,6 +116,11 @@ class TakeWriter:
     def _write_item(self, item) -> bool:
         if self.error is not None:
             return False
+        if isinstance(item, list):
+            wrote = False
+            for event in item:
+                wrote = self._write_item(event) or wrote
+            return wrote
         try:
             if isinstance(item, ControlEvent):
                 self._file.write(encode(event_record(item)))

@@ -6,6 +6,7 @@ by the mapping's rule ("sum": add, then limit to the target's range; "max": the 
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from fas_control.events import BUTTON, REL, ControlEvent
@@ -86,7 +87,9 @@ class MappingEngine:
         self.selected_slot: int | None = None
         self.recording = False
         self.snapshots: dict[int | str, list[tuple[float, bool]]] = {}
-        self._last_event: dict[tuple[str, str], ControlEvent] = {}
+        self._last_event: dict[tuple[str, str], ControlEvent] = {}  # bound controls only
+        self._continuous: dict[tuple[str, str], bool] = {}
+        self.non_finite = 0  # events or results that were not finite numbers, dropped
         self._state = FaceState()
         for target in self._by_target:
             self._combine(target)
@@ -98,10 +101,14 @@ class MappingEngine:
         return self._state.copy()
 
     def handle(self, event: ControlEvent) -> list[Action]:
-        """Apply one control event; returns the actions for the outside world."""
+        """Apply one control event; returns the actions for the outside world. An event whose value
+        (or raw, when the binding reads it) is not a finite number is dropped and counted in non_finite."""
         key = (event.device, event.control)
         item = self.active_binding(*key)
         actions: list[Action] = []
+        if item is not None and not _finite_input(event, item.binding):
+            self.non_finite += 1
+            return actions
         if item is not None:
             b = item.binding
             if b.target.is_action:
@@ -112,8 +119,21 @@ class MappingEngine:
                 self._button(item, event)
             else:
                 self._absolute(item, event)
-        self._last_event[key] = event
+        if key in self._by_control:
+            self._last_event[key] = event
         return actions
+
+    def continuous(self, device: str, control: str) -> bool:
+        """True when every binding of the control (in any layer) takes values (no button mode, no
+        action), so a frame may fold its events to the latest (fas_control.events_buffer.coalesce)."""
+        key = (device, control)
+        known = self._continuous.get(key)
+        if known is None:
+            bindings = [i.binding for i in (self._by_control.get(key) or {}).values()]
+            known = all(not b.target.is_action and b.mode is None and b.kind != BUTTON for b in bindings)
+            if bindings:
+                self._continuous[key] = known
+        return known
 
     def tick(self, t_ns: int) -> None:
         """Let smoothing filters settle up to t_ns (no effect without smoothing)."""
@@ -142,6 +162,9 @@ class MappingEngine:
         self._take(item, item.reading(x))
 
     def _take(self, item: _Live, reading: float) -> None:
+        if not math.isfinite(reading):  # a calibration or curve gave no number: keep the last good value
+            self.non_finite += 1
+            return
         lo, hi = item.binding.output
         item.value, item.engaged = takeover_step(item.binding.takeover, item.value, item.engaged,
                                                  item.previous, reading, lo, hi, item.tolerance)
@@ -152,7 +175,11 @@ class MappingEngine:
         b = item.binding
         lo, hi = b.output
         steps = -event.value if b.invert else event.value
-        item.value = min(max(item.value + steps * b.step * (hi - lo), lo), hi)
+        value = min(max(item.value + steps * b.step * (hi - lo), lo), hi)
+        if not math.isfinite(value):
+            self.non_finite += 1
+            return
+        item.value = value
         item.engaged = True
         self._combine(b.target)
 
@@ -179,6 +206,9 @@ class MappingEngine:
         lo, hi = target.range
         total = max(values) if self.mapping.combine == "max" else sum(values)
         total = min(max(total, lo), hi)
+        if not math.isfinite(total):  # a non-finite output range: the target keeps its last good value
+            self.non_finite += 1
+            return
         if target.kind == "au":
             self._state.aus[target.name] = total
         elif target.kind == "muscle":
@@ -275,9 +305,21 @@ class MappingEngine:
         if last.kind == REL or last.kind == BUTTON:
             return
         item.previous = item.reading(x)
+        if not math.isfinite(item.previous):
+            item.previous = None
+            return
         item.disengage()
         if abs(item.previous - item.value) <= item.tolerance:
             item.engaged = True
 
     def _is_active(self, item: _Live) -> bool:
         return self.active_binding(item.binding.device, item.binding.control) is item
+
+
+def _finite_input(event: ControlEvent, binding: Binding) -> bool:
+    """The number the binding reads from the event is finite (raw when it calibrates raw values)."""
+    try:
+        number = float(event.raw) if binding.raw is not None else float(event.value)
+    except (TypeError, ValueError):
+        return False
+    return math.isfinite(number) and math.isfinite(float(event.value))
