@@ -51,7 +51,7 @@ class EventBuffer:
         self._wake = threading.Event()
 
     def put(self, event: ControlEvent) -> None:
-        if len(self._arrived) >= self.capacity:
+        if len(self._arrived) + len(self._held) >= self.capacity:
             self.dropped[event.device] = self.dropped.get(event.device, 0) + 1
             return
         self._arrived.append(event)
@@ -65,22 +65,26 @@ class EventBuffer:
         return len(self._arrived) + len(self._held)
 
     def wait(self, timeout: float) -> bool:
-        """Wait up to `timeout` seconds for an event; True when one is there."""
-        if self:
-            return True
+        """Wait up to `timeout` seconds for an event to arrive (events already held do not count:
+        they wait for their frame); True when one arrived."""
+        self._collect()
         self._wake.clear()
         if self._arrived:
             return True
         return self._wake.wait(timeout)
 
+    def _collect(self) -> None:
+        arrived = self._arrived
+        if arrived:
+            self._held.extend([arrived.popleft() for _ in range(len(arrived))])
+
     def take(self, deadline_ns: int) -> list[ControlEvent]:
         """The events that arrived by `deadline_ns`, in time order (equal times keep arrival order);
         later ones wait for the next frame."""
-        arrived = self._arrived
-        batch = [arrived.popleft() for _ in range(len(arrived))]
-        if not batch and not self._held:
+        self._collect()
+        if not self._held:
             return []
-        pending = self._held + batch if self._held else batch
+        pending = self._held
         pending.sort(key=_t_ns)
         n = bisect.bisect_right(pending, deadline_ns, key=_t_ns)
         due, self._held = pending[:n], pending[n:]

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import platform
 import time
@@ -94,6 +95,49 @@ def encode(record: dict) -> bytes:
     """One record as a compact JSON line (floats keep their exact repr, so replays are bit-exact)."""
     return (json.dumps(record, separators=(",", ":"), ensure_ascii=False, allow_nan=False, default=_plain)
             + "\n").encode("utf-8")
+
+
+_QUOTED: dict[str, str] = {}  # device, control and kind names as JSON strings (bounded cache)
+
+
+def _quoted(text: str) -> str:
+    found = _QUOTED.get(text)
+    if found is None:
+        if len(_QUOTED) > 4096:
+            _QUOTED.clear()
+        found = _QUOTED[text] = json.dumps(text, ensure_ascii=False)
+    return found
+
+
+def _number(x) -> str:
+    """A plain int or a finite float as JSON (float repr, as json.dumps writes it); else ValueError."""
+    kind = type(x)
+    if kind is int:
+        return str(x)
+    if kind is float and math.isfinite(x):
+        return repr(x)
+    raise ValueError(f"not a plain finite number: {x!r}")
+
+
+def encode_events(events) -> tuple[bytes, int]:
+    """A batch of control events as JSON lines, the same bytes encode(event_record(e)) gives, about
+    four times faster; returns (bytes, events that could not be encoded and were left out)."""
+    lines = []
+    bad = 0
+    for e in events:
+        try:
+            if type(e.t_ns) is not int or type(e.device) is not str or type(e.control) is not str \
+                    or type(e.kind) is not str:
+                raise ValueError("not a plain event")
+            lines.append(f'{{"type":"event","t_ns":{e.t_ns},"device":{_quoted(e.device)},'
+                         f'"control":{_quoted(e.control)},"raw":{_number(e.raw)},"value":{_number(e.value)},'
+                         f'"kind":{_quoted(e.kind)}}}\n')
+        except ValueError:
+            try:
+                lines.append(encode(event_record(e)).decode("utf-8"))
+            except (ValueError, TypeError):
+                bad += 1
+    return "".join(lines).encode("utf-8"), bad
 
 
 def event_from_record(rec: dict) -> ControlEvent:

@@ -13,7 +13,7 @@ from pathlib import Path
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
-from .format import END, check_header, encode, event_record, normalize_header
+from .format import END, check_header, encode, encode_events, event_record, normalize_header
 
 log = logging.getLogger("fas_control.logs")
 FLUSH_INTERVAL_S = 0.1  # at most this much of a take is lost on kill -9 or power loss
@@ -116,11 +116,21 @@ class TakeWriter:
     def _write_item(self, item) -> bool:
         if self.error is not None:
             return False
-        if isinstance(item, list):
-            wrote = False
-            for event in item:
-                wrote = self._write_item(event) or wrote
-            return wrote
+        if isinstance(item, list):  # a frame's events, encoded in one go
+            if self.error is not None:
+                return False
+            data, bad = encode_events(item)
+            if bad:
+                self.skipped += bad
+                self.skip_reason = "an event value that is not a finite number"
+            try:
+                self._file.write(data)
+            except OSError as exc:
+                self._fail(exc)
+                return False
+            self.events_written += len(item) - bad
+            self.records_written += len(item) - bad
+            return bool(data)
         try:
             if isinstance(item, ControlEvent):
                 self._file.write(encode(event_record(item)))
@@ -133,8 +143,8 @@ class TakeWriter:
             self.skipped += 1
             self.skip_reason = f"{type(exc).__name__}: {exc}"
             return False
-        except OSError as exc:  # disk full, device gone: kept and reported at close
-            self.error = exc
+        except OSError as exc:  # disk full, device gone: reported at once, the take goes on
+            self._fail(exc)
             return False
 
     def _sync(self) -> None:
@@ -142,7 +152,14 @@ class TakeWriter:
             self._file.flush()
             os.fsync(self._file.fileno())
         except OSError as exc:
-            self.error = self.error or exc
+            self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """The first write failure: say so at once, naming the file; later records are not written."""
+        if self.error is None:
+            self.error = exc
+            log.error("%s: writing the take log failed: %s; the take goes on, unrecorded from here",
+                      self.path, exc.strerror or exc)
 
 
 def compress_file(path) -> Path:
