@@ -122,7 +122,9 @@ in_layer = "other"
 target = "AU6"
 ''')
     assert found == [(10, "m.toml:10: binding 'nano.ch1.cc0': control: control bound twice "
-                          "(nano.ch1.cc0 is already bound at line 5)")]
+                          "(nano.ch1.cc0 is already bound at line 5)"),
+                     (14, "m.toml:14: binding 'nano.fader1': in_layer: no binding turns layer 'other' on "
+                          "(action:layer with layer = 'other')")]
 
 
 def test_control_bound_twice_is_reported_even_when_the_binding_has_other_problems():

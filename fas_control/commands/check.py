@@ -5,7 +5,7 @@ import math
 import warnings
 from pathlib import Path
 
-from fas_control.configfile import parse_toml
+from fas_control.configfile import parse_toml, read_config_text
 from fas_control.errors import ConfigError, ConfigErrors, FasError
 from fas_control.paths import REPO_ROOT, config_path
 
@@ -20,7 +20,10 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     """Print every problem as `file:line: field: message`; exit 1 if there is one."""
     failed = False
-    for path in expand(args.files):
+    paths = expand(args.files)
+    if not paths:
+        raise FasError(f"check: no config files (*.toml) in {' '.join(map(str, args.files))}")
+    for path in paths:
         kind, problems = check_file(path)
         for line in problems:
             print(line)
@@ -60,9 +63,11 @@ def detect_kind(data: dict) -> str | None:
 def check_file(path: Path) -> tuple[str | None, list[str]]:
     """(kind, problem lines) for one file."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_config_text(path)
     except OSError as exc:
         return None, [f"{path}: cannot read: {exc.strerror or exc}"]
+    except ConfigError as exc:
+        return None, [str(exc)]
     try:
         data = parse_toml(text, path)
     except ConfigError as exc:

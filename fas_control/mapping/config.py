@@ -6,6 +6,7 @@ Every problem in a file is collected and raised together as ConfigErrors, each o
 from __future__ import annotations
 
 import difflib
+import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +16,7 @@ from fas_control.errors import ConfigError, ConfigErrors, FasError
 
 from .curves import CURVE_NAMES
 from .takeover import TAKEOVER_MODES
-from ..configfile import parse_toml
+from ..configfile import parse_toml, read_config_text
 
 TARGET_RANGES = {"au": (0.0, 1.0), "muscle": (0.0, 2.0), "jaw": (0.0, 4.0), "emotion": (0.0, 1.0)}
 ACTIONS = ("record_au", "select_slot", "record_selected", "reset", "snapshot", "recall",
@@ -228,6 +229,24 @@ def _spec_profile(spec: str) -> str | None:
     return dict(parse_qsl(spec.partition("?")[2])).get("profile") or None
 
 
+def _plain_name(name: str) -> bool:
+    """A name that stays inside its folder: letters, digits, _ - . and spaces, no path, no `..`."""
+    return bool(re.fullmatch(r"[\w][\w .-]*", name)) and ".." not in name
+
+
+def _non_finite_option(spec: str) -> str | None:
+    """`key=value` of the first spec option that reads as nan or inf (min=-inf, max=inf), else None."""
+    from urllib.parse import parse_qsl
+    for key, value in parse_qsl(spec.partition("?")[2]):
+        try:
+            number = float(value)
+        except ValueError:
+            continue
+        if not math.isfinite(number):
+            return f"{key}={value}"
+    return None
+
+
 def _pair(value, where, field, problems: _Problems, lo=None, hi=None) -> tuple[float, float] | None:
     if (not isinstance(value, list) or len(value) != 2
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
@@ -266,7 +285,7 @@ def load_mapping(path, muscles: set[str] | None = None, aus: set[int] | None = N
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_config_text(path)
     except OSError as exc:
         raise ConfigError(path, 0, None, f"cannot read: {exc.strerror or exc}") from None
     return parse_mapping(text, path, muscles, aus, emotions)
@@ -287,6 +306,9 @@ def parse_mapping(text: str, path, muscles=None, aus=None, emotions=None) -> Map
     if face is not None and not isinstance(face, str):
         problems.add(("face",), "face", "must be a face name such as \"default\"")
         face = None
+    elif face is not None and not _plain_name(face):
+        problems.add(("face",), "face", f"{face!r} must be a face name such as \"default\" (no path)")
+        face = None
 
     devices, profile_controls = _load_devices(data.get("devices", {}), problems)
     bindings = _load_bindings(data.get("binding", []), devices, profile_controls, problems, muscles, aus, emotions)
@@ -296,6 +318,11 @@ def parse_mapping(text: str, path, muscles=None, aus=None, emotions=None) -> Map
         if b.target.name == "layer" and b.target.is_action and b.layer and b.layer not in used_layers:
             problems.add(("binding", b.index, "layer"), f"binding {b.name!r}: layer",
                          f"layer {b.layer!r} has no bindings (none says in_layer = {b.layer!r})")
+    switched = {b.layer for b in bindings if b.target.name == "layer" and b.target.is_action and b.layer}
+    for b in bindings:
+        if b.in_layer and b.in_layer not in switched:
+            problems.add(("binding", b.index, "in_layer"), f"binding {b.name!r}: in_layer",
+                         f"no binding turns layer {b.in_layer!r} on (action:layer with layer = {b.in_layer!r})")
     if problems.errors:
         raise ConfigErrors(sorted(problems.errors, key=lambda e: e.line or 0))
     name = data.get("name") if isinstance(data.get("name"), str) else path.stem
@@ -329,11 +356,16 @@ def _load_devices(table, problems: _Problems):
             problems.add(where + ("spec",), f"{field}.spec",
                          f"unknown scheme {spec.partition(':')[0]!r} (one of midi, hid, serial, sim)")
             continue
+        bad_number = _non_finite_option(spec)
+        if bad_number is not None:
+            problems.add(where + ("spec",), f"{field}.spec", f"{bad_number}: must be a finite number")
+            continue
         if profile is None:
             profile = _spec_profile(spec)
         if profile is not None:
-            if not isinstance(profile, str):
-                problems.add(where, f"{field}.profile", "must be a profile name")
+            if not isinstance(profile, str) or not _plain_name(profile):
+                problems.add(where, f"{field}.profile", f"{profile!r} must be a profile name (no path): "
+                             "a mapping only names the shipped or user profiles")
                 profile = None
             else:
                 try:
