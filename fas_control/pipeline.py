@@ -39,6 +39,7 @@ class Pipeline:
     emotions: dict | None = None
     mapping: object | None = None
     manual_state: FaceState = field(default_factory=FaceState)
+    emotions_path: Path | None = None
     bad_states: int = 0  # frames whose state gave no finite mesh (the last good one was shown)
     last_problem: str = ""
     _last_good: np.ndarray | None = field(default=None, repr=False)
@@ -62,6 +63,8 @@ class Pipeline:
             library = load_library(library_path)
             emotions_path = Path(emotions_path) if emotions_path else config_path("emotions.toml")
             emotions = load_emotions_quietly(emotions_path, library) if emotions_path.exists() else None
+            if emotions is None:
+                emotions_path = None
             resolver = Resolver(library, deformer.muscle_names, deformer.sides, emotions)
         engine = None
         if mapping is None and mapping_path is not None:
@@ -75,7 +78,8 @@ class Pipeline:
             from .mapping import MappingEngine
 
             engine = MappingEngine(mapping)
-        return cls(face, rig, deformer, resolver, engine, library_path, emotions, mapping)
+        return cls(face, rig, deformer, resolver, engine, library_path, emotions, mapping,
+                   emotions_path=emotions_path if library_path is not None else None)
 
     def reload_library(self) -> None:
         """Read the AU library again (after the editor stored an AU)."""

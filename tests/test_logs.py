@@ -43,7 +43,7 @@ def test_round_trip_every_event_and_header(tmp_path):
 
 
 @settings(max_examples=30, deadline=None)
-@given(st.lists(st.tuples(st.integers(0, 2**62), st.text(min_size=1, max_size=8), st.integers(-2**31, 2**31),
+@given(st.lists(st.tuples(st.integers(0, 7 * 86400 * 10**9), st.text(min_size=1, max_size=8), st.integers(-2**31, 2**31),
                           st.floats(allow_nan=False, allow_infinity=False)), max_size=20))
 def test_values_survive_bit_exact(tmp_path_factory, rows):
     path = tmp_path_factory.mktemp("h") / "t.jsonl"

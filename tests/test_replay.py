@@ -83,15 +83,15 @@ def test_frames_fall_on_the_live_loops_deadlines():
     assert frame_origin(take, 30.0) == start - 5_000_000  # another frame rate: the grid starts at the take
 
 
-def test_mapping_comes_from_the_option_the_file_or_the_copy_in_the_log(tmp_path):
+def test_mapping_comes_from_the_option_or_the_copy_in_the_log(tmp_path):
     mapping = tmp_path / "m.toml"
     mapping.write_text("name = 'a'\n")
     take = _take([ControlEvent(1, "box", "x", 1, 1.0)], mapping=str(mapping))
-    assert mapping_for_take(take) == (mapping, [])
     assert mapping_for_take(take, tmp_path / "other.toml")[0] == tmp_path / "other.toml"
     mapping.write_text("name = 'changed'\n")
-    path, notes = mapping_for_take(take)
-    assert path != mapping and path.read_text() == "name = 'a'\n" and "changed since the take" in notes[0]
+    path, notes = mapping_for_take(take)  # the recorded path is never opened: the copy is used
+    assert path != mapping and path.read_text() == "name = 'a'\n"
+    path.unlink()
     with pytest.raises(FasError, match="records no mapping; give --mapping"):
         mapping_for_take(_take([ControlEvent(1, "box", "x", 1, 1.0)]))
     au_take = _take([ControlEvent(1, "openface", "AU12", 2.5, 0.5), ControlEvent(1, "openface", "AU45", 1, 0.2)],

@@ -143,8 +143,10 @@ class LiveSession:
         if path is None:
             self.takes_dir.mkdir(parents=True, exist_ok=True)
             path = self.takes_dir / time.strftime("take-%Y%m%d-%H%M%S.jsonl")
-        header = {**self.header, "devices": {a: r.spec for a, r in self.readers.items()}, "fps": self.fps,
-                  "start_ns": self._t0}
+        from fas_control.logs.format import face_files
+
+        header = {"face_files": face_files(self.pipeline), **self.header,
+                  "devices": {a: r.spec for a, r in self.readers.items()}, "fps": self.fps, "start_ns": self._t0}
         self._writer = TakeWriter(path, header)
         self._logs.append(Path(path))
         log.info("recording to %s", path)

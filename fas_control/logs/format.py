@@ -78,6 +78,26 @@ def _mapping_entry(mapping, text: str | None):
     return {"path": path, "sha256": hashlib.sha256(text.encode("utf-8")).hexdigest(), "text": text}
 
 
+def face_files(pipeline) -> dict:
+    """What decides the face besides the mapping (issue 14.8): the AU library, the rig and the
+    emotion presets a pipeline was built from, each as {path, sha256, text}, for the take header,
+    so a replay uses what was recorded even after `au set` or an edited rig."""
+    files = {"library": getattr(pipeline, "library_path", None),
+             "rig": getattr(getattr(pipeline, "rig", None), "path", None),
+             "emotions": getattr(pipeline, "emotions_path", None)}
+    out = {}
+    for kind, path in files.items():
+        if path is None or str(path).startswith("<"):
+            continue
+        try:
+            data = Path(path).read_bytes()
+        except OSError:
+            continue
+        out[kind] = {"path": str(path), "sha256": hashlib.sha256(data).hexdigest(),
+                     "text": data.decode("utf-8", errors="replace")}
+    return out
+
+
 def event_record(event: ControlEvent) -> dict:
     """The record of one control event."""
     return {"type": EVENT, "t_ns": event.t_ns, "device": event.device, "control": event.control,
@@ -140,16 +160,62 @@ def encode_events(events) -> tuple[bytes, int]:
     return "".join(lines).encode("utf-8"), bad
 
 
-def event_from_record(rec: dict) -> ControlEvent:
-    """A ControlEvent from its record; raises KeyError/TypeError/ValueError on a bad record."""
-    raw = rec["raw"]
-    if not isinstance(raw, (int, float)) or isinstance(raw, bool):
-        raise ValueError(f"raw must be a number, got {raw!r}")
-    t_ns = rec["t_ns"]
+# What a value read from a log may be (issue 15.5: a log is input like any other)
+MAX_AHEAD_NS = 7 * 24 * 3600 * 1_000_000_000  # a take lasts at most a week
+MAX_BEHIND_NS = 3600 * 1_000_000_000  # an event may be stamped up to an hour before the header's start
+MAX_FPS = 1000.0
+MAX_NAME = 256  # characters in a device alias or control id
+MAX_RAW = 2 ** 53  # raw values are device integers (or floats), far below this
+KINDS = ("abs", "rel", "button")
+
+
+def check_time(t_ns, start_ns: int, field: str = "t_ns") -> int:
+    """An integer ns time within the take's possible span; ValueError saying what is wrong."""
     if not isinstance(t_ns, int) or isinstance(t_ns, bool):
-        raise ValueError(f"t_ns must be an integer, got {t_ns!r}")
-    return ControlEvent(t_ns, str(rec["device"]), str(rec["control"]), raw, float(rec["value"]),
-                        str(rec.get("kind", ABS)))
+        raise ValueError(f"{field} must be an integer, got {_short_repr(t_ns)}")
+    if not start_ns - MAX_BEHIND_NS <= t_ns <= start_ns + MAX_AHEAD_NS:
+        raise ValueError(f"{field} {_short_repr(t_ns)} is {(t_ns - start_ns) / 1e9:.3g} s from the take's start "
+                         f"(a take spans at most {MAX_AHEAD_NS // 1_000_000_000 // 86400} days)")
+    return t_ns
+
+
+def check_fps(fps, field: str = "fps") -> float:
+    """A frame rate 0 < fps <= 1000; ValueError otherwise."""
+    if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 0 < fps <= MAX_FPS:
+        raise ValueError(f"{field} {_short_repr(fps)} must be a number above 0 and at most {MAX_FPS:g}")
+    return float(fps)
+
+
+def _short_repr(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 40 else text[:37] + "..."
+
+
+def _name(rec: dict, key: str) -> str:
+    value = rec[key]
+    if not isinstance(value, str) or not 0 < len(value) <= MAX_NAME:
+        raise ValueError(f"{key} must be a name of 1 to {MAX_NAME} characters, got {_short_repr(value)}")
+    return value
+
+
+def event_from_record(rec: dict, start_ns: int | None = None) -> ControlEvent:
+    """A ControlEvent from its record, every field range-checked (t_ns within the take's span when
+    start_ns is given); raises KeyError/TypeError/ValueError on a bad record."""
+    raw = rec["raw"]
+    if not isinstance(raw, (int, float)) or isinstance(raw, bool) or not abs(raw) <= MAX_RAW:
+        raise ValueError(f"raw must be a finite number up to 2**53, got {_short_repr(raw)}")
+    t_ns = rec["t_ns"]
+    if start_ns is not None:
+        check_time(t_ns, start_ns)
+    elif not isinstance(t_ns, int) or isinstance(t_ns, bool):
+        raise ValueError(f"t_ns must be an integer, got {_short_repr(t_ns)}")
+    value = rec["value"]
+    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+        raise ValueError(f"value must be a finite number, got {_short_repr(value)}")
+    kind = rec.get("kind", ABS)
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {', '.join(KINDS)}, got {_short_repr(kind)}")
+    return ControlEvent(t_ns, _name(rec, "device"), _name(rec, "control"), raw, float(value), kind)
 
 
 def parse_version(version, where: str) -> tuple[int, int]:
@@ -174,6 +240,27 @@ def check_header(header, where: str) -> dict:
     if major < 1:
         raise FasError(f"{where}:1: version: take format {header.get('version')} is not supported "
                        f"(this program reads {SUPPORTED_MAJOR}.x)")
-    if not isinstance(header.get("start_ns"), int):
-        raise FasError(f"{where}:1: start_ns: must be an integer (monotonic ns at the start of the take)")
+    start = header.get("start_ns")
+    if not isinstance(start, int) or isinstance(start, bool) or not 0 <= start < 2 ** 63:
+        raise FasError(f"{where}:1: start_ns: must be an integer from 0 to 2**63 (monotonic ns at the start of the take)")
     return header
+
+
+def header_problems(header: dict, where: str) -> list[str]:
+    """Check the header fields a replay uses; a bad one is removed (as if absent) and named."""
+    problems = []
+    checks = {"fps": check_fps, "resolution": _check_resolution}
+    for key, check in checks.items():
+        if header.get(key) is not None:
+            try:
+                check(header[key], key)
+            except ValueError as exc:
+                problems.append(f"{where}:1: header: {exc}; ignored")
+                header.pop(key)
+    return problems
+
+
+def _check_resolution(value, field: str) -> int:
+    if not isinstance(value, int) or isinstance(value, bool) or not 100 <= value <= 4_000_000:
+        raise ValueError(f"{field} {_short_repr(value)} must be a vertex count from 100 to 4000000")
+    return value

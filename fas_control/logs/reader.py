@@ -9,7 +9,10 @@ from pathlib import Path
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
-from .format import END, EVENT, FRAME, HEADER, check_header, event_from_record
+from .format import (END, EVENT, FRAME, HEADER, check_fps, check_header, check_time, event_from_record,
+                     header_problems)
+
+START = "start"
 
 
 @dataclass
@@ -113,41 +116,80 @@ def read_take(path) -> Take:
         raise FasError(f"{path}: empty file, not a take log")
     try:
         header = json.loads(first)
-    except (ValueError, UnicodeDecodeError):
+    except (ValueError, UnicodeDecodeError, RecursionError):
         raise FasError(f"{path}:1: the header line is not JSON; not a take log (or its start is damaged)") from None
     check_header(header, str(path))
+    problems.extend(header_problems(header, str(path)))
+    start_ns = header["start_ns"]
     events: list[ControlEvent] = []
     records: list[dict] = []
     stream: list = []
+    skipped: list[str] = []  # one line per skipped record, the first MAX_PROBLEMS of them
+    skipped_count = 0
+
+    def bad(line: str) -> None:
+        nonlocal skipped_count
+        skipped_count += 1
+        if skipped_count <= MAX_PROBLEMS:
+            skipped.append(line)
+
     for number, line in enumerate(lines, start=2):
         if not line.strip():
             continue
         try:
+            if len(line) > MAX_LINE:
+                raise ValueError(f"a record of {len(line)} bytes (at most {MAX_LINE})")
             rec = json.loads(line)
             if not isinstance(rec, dict):
                 raise ValueError("not a JSON object")
+        except RecursionError:
+            bad(f"{path}:{number}: corrupted record skipped (nested too deeply)")
+            continue
         except (ValueError, UnicodeDecodeError) as exc:
             if not line.endswith(b"\n"):  # only the last line can lack its newline
-                problems.append(f"{path}:{number}: truncated last record ({len(line)} bytes, no newline) skipped; "
+                bad(f"{path}:{number}: truncated last record ({len(line)} bytes, no newline) skipped; "
                                 f"the take ends at the record before it")
             else:
-                problems.append(f"{path}:{number}: corrupted record skipped ({_short(exc)})")
+                bad(f"{path}:{number}: corrupted record skipped ({_short(exc)})")
             continue
         kind = rec.get("type")
         if kind == EVENT:
             try:
-                event = event_from_record(rec)
+                event = event_from_record(rec, start_ns)
             except (KeyError, TypeError, ValueError) as exc:
-                problems.append(f"{path}:{number}: event record skipped: {_short(exc)}")
+                bad(f"{path}:{number}: event record skipped: {_short(exc)}")
                 continue
             events.append(event)
             stream.append(event)
         elif kind == HEADER:
-            problems.append(f"{path}:{number}: a second header record ignored")
+            bad(f"{path}:{number}: a second header record ignored")
         else:
+            try:
+                check_record(rec, start_ns)
+            except (TypeError, ValueError) as exc:
+                bad(f"{path}:{number}: {str(kind)[:20]} record skipped: {_short(exc)}")
+                continue
             records.append(rec)  # start, frame, action, end, or a type from a newer minor version
             stream.append(rec)
-    return Take(header, events, records, problems, path, stream)
+    if skipped_count > MAX_PROBLEMS:
+        skipped.append(f"{path}: ... and {skipped_count - MAX_PROBLEMS} more records skipped")
+    return Take(header, events, records, skipped + problems, path, stream)
+
+
+MAX_LINE = 1 << 20  # bytes in one record: a mapping text rides in the header, never in a record
+MAX_PROBLEMS = 50  # problem lines kept; the rest are counted in one line
+
+
+def check_record(rec: dict, start_ns: int) -> None:
+    """Range-check the fields replay reads from a non-event record (a time, a frame index, an fps)."""
+    if "t_ns" in rec:
+        check_time(rec["t_ns"], start_ns)
+    if rec.get("type") == FRAME and "k" in rec:
+        k = rec["k"]
+        if not isinstance(k, int) or isinstance(k, bool) or not 0 <= k <= 10 ** 9:
+            raise ValueError(f"k must be a frame index from 0 to 1e9, got {k!r:.40}")
+    if rec.get("type") == START and rec.get("fps") is not None:
+        check_fps(rec["fps"])
 
 
 def _short(exc: BaseException) -> str:

@@ -1,6 +1,7 @@
 """Replay a take through the same pipeline as live input: frames are a pure function of the events."""
 from __future__ import annotations
 
+import hashlib
 import re
 import tempfile
 from fractions import Fraction
@@ -43,48 +44,105 @@ def is_au_stream(take: Take) -> bool:
 
 
 def mapping_for_take(take: Take, mapping_path=None) -> tuple[Path | None, list[str]]:
-    """The mapping file to replay with: --mapping, else the take's mapping file if unchanged, else the
-    copy embedded in the header (written to a temporary file). None for an AU stream without one."""
+    """The mapping file to replay with: --mapping, else the copy embedded in the header (written to
+    a temporary file). A path recorded in a log is never opened: a crafted log could name any file.
+    None for an AU stream without one."""
     if mapping_path is not None:
         return Path(mapping_path), []
     entry = take.header.get("mapping")
     if isinstance(entry, str):
         entry = {"path": entry, "text": None, "sha256": None}
-    if not entry:
+    if not entry or not isinstance(entry, dict):
         if is_au_stream(take) or not take.events:
             return None, []
         raise FasError(f"{take.path}: the take records no mapping; give --mapping FILE")
-    path = Path(entry["path"]) if entry.get("path") else None
     text = entry.get("text")
-    if path is not None and path.exists() and (text is None or path.read_text(encoding="utf-8") == text):
-        return path, []
-    if text is None:
-        raise FasError(f"{take.path}: mapping {path} no longer exists and the take holds no copy; give --mapping FILE")
-    fd, tmp = tempfile.mkstemp(prefix=_TEMP_PREFIX, suffix=".toml")
+    if not isinstance(text, str):
+        raise FasError(f"{take.path}: the take names mapping {entry.get('path')!r} but holds no copy of it; "
+                       f"give --mapping FILE (a path in a log is not opened on its own)")
+    return _temporary(text, ".toml"), []
+
+
+def _temporary(text: str, suffix: str) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=_TEMP_PREFIX, suffix=suffix)
     with open(fd, "w", encoding="utf-8") as fh:
         fh.write(text)
-    note = (f"mapping {path} changed since the take; replaying with the copy in the log"
-            if path is not None and path.exists() else "replaying with the mapping copy in the log")
-    return Path(tmp), [note]
+    return Path(tmp)
+
+
+def _is_temporary(path) -> bool:
+    path = Path(path)
+    return path.name.startswith(_TEMP_PREFIX) and path.parent == Path(tempfile.gettempdir())
+
+
+FACE_FILES = {"library": "library_path", "rig": "rig_path", "emotions": "emotions_path"}
+
+
+def recorded_face_files(take: Take, options: dict, face_spec: str) -> list[str]:
+    """Fill options with temporary copies of the AU library, rig and emotion presets the take
+    embeds (issue 14.8: replay with what was recorded), unless the user named a file; notes say
+    where the current shipped file differs. A path recorded in the log is never opened."""
+    from fas_control.pipeline import default_library_path
+    from fas_control.paths import config_path
+
+    notes = []
+    embedded = take.header.get("face_files")
+    embedded = embedded if isinstance(embedded, dict) else {}
+    current = {"library": default_library_path(face_spec), "emotions": config_path("emotions.toml"),
+               "rig": config_path("rigs", f"{face_spec.split(':', 1)[0]}.toml")}
+    for kind, option in FACE_FILES.items():
+        if options.get(option) is not None:
+            continue
+        entry = embedded.get(kind)
+        text = entry.get("text") if isinstance(entry, dict) else None
+        if not isinstance(text, str):
+            continue
+        options[option] = _temporary(text, ".toml")
+        shipped = current.get(kind)
+        if shipped is not None and shipped.exists():
+            digest = hashlib.sha256(shipped.read_bytes()).hexdigest()
+            if digest != entry.get("sha256"):
+                notes.append(f"{kind} {shipped} changed since the take; replaying with the copy in the log "
+                             f"(--{'library' if kind == 'library' else kind} FILE to choose another)"
+                             if kind != "emotions" else
+                             f"emotion presets {shipped} changed since the take; replaying with the copy in the log")
+    return notes
 
 
 def build_pipeline(take: Take, mapping_path=None, face_spec: str | None = None, **options):
-    """A Pipeline for the take: its face (or face_spec), its mapping (or mapping_path), or direct
-    AU binding for an AU stream. Returns (pipeline, notes)."""
+    """A Pipeline for the take: its face (or face_spec), its mapping, AU library, rig and emotion
+    presets as the take embeds them (or as given), or direct AU binding for an AU stream.
+    Returns (pipeline, notes)."""
     from fas_control.pipeline import Pipeline
 
-    face_spec = face_spec or take.header.get("face") or "default"
-    for option in ("resolution", "rig_path", "library_path"):  # as recorded, unless given
-        if options.get(option) is None and take.header.get(option) is not None:
-            options[option] = take.header[option]
-    path, notes = mapping_for_take(take, mapping_path)
-    if path is not None:
-        try:
-            return Pipeline.build(face_spec, mapping_path=path, **options), notes
-        finally:
-            if path.name.startswith(_TEMP_PREFIX) and path.parent == Path(tempfile.gettempdir()):
-                path.unlink(missing_ok=True)
+    if face_spec is None:
+        recorded = take.header.get("face") or "default"
+        if not isinstance(recorded, str) or ":" in recorded or recorded != "default":
+            raise FasError(f"{take.path}: the take's face {recorded!r} is read from files; give --face "
+                           f"to replay it (a path in a log is not opened on its own)")
+        face_spec = recorded
+    if options.get("resolution") is None and isinstance(take.header.get("resolution"), int):
+        options["resolution"] = take.header["resolution"]  # range-checked by read_take
+    notes = recorded_face_files(take, options, face_spec)
+    try:
+        path, more = mapping_for_take(take, mapping_path)
+        notes += more
+        if path is not None:
+            try:
+                return Pipeline.build(face_spec, mapping_path=path, **options), notes
+            finally:
+                if _is_temporary(path):
+                    path.unlink(missing_ok=True)
+        return _au_stream_pipeline(take, face_spec, options, notes)
+    finally:
+        for option in FACE_FILES.values():
+            if options.get(option) is not None and _is_temporary(options[option]):
+                Path(options[option]).unlink(missing_ok=True)
+
+
+def _au_stream_pipeline(take: Take, face_spec: str, options: dict, notes: list[str]):
     from fas_control.mapping import MappingEngine
+    from fas_control.pipeline import Pipeline
 
     pipeline = Pipeline.build(face_spec, **options)
     library = getattr(pipeline.resolver, "library", None)

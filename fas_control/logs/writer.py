@@ -13,7 +13,7 @@ from pathlib import Path
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
-from .format import END, check_header, encode, encode_events, event_record, normalize_header
+from .format import END, MAX_AHEAD_NS, check_header, encode, encode_events, event_record, normalize_header
 
 log = logging.getLogger("fas_control.logs")
 FLUSH_INTERVAL_S = 0.1  # at most this much of a take is lost on kill -9 or power loss
@@ -70,8 +70,9 @@ class TakeWriter:
         if self._closed:
             return self.final_path
         self._closed = True
-        if not self._wrote_end:
-            self._queue.put({"type": END, "t_ns": time.monotonic_ns()})
+        if not self._wrote_end:  # (kept within the span a reader accepts, for a header with a made-up start)
+            end = min(time.monotonic_ns(), self.header["start_ns"] + MAX_AHEAD_NS)
+            self._queue.put({"type": END, "t_ns": end})
         self._queue.put(_CLOSE)
         self._thread.join()
         self._file.close()
