@@ -5,6 +5,7 @@ import argparse
 import re
 
 from ..errors import FasError
+from . import numbers
 from ..facs.faces import face_kind, library_path_for, load_deformer
 from ..facs.library import AUEntry, check_au_number, load_library
 
@@ -28,8 +29,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("number")
     p = sub.add_parser("sheet", parents=[common], help="render a labelled contact sheet, one face per AU")
     p.add_argument("--out", required=True, metavar="PNG")
-    p.add_argument("--size", type=int, default=256, help="pixels per face (default 256)")
-    p.add_argument("--resolution", type=int, default=None, help="mesh resolution for generated faces")
+    p.add_argument("--size", type=numbers.pixels, default=256, help="pixels per face (default 256)")
+    p.add_argument("--resolution", type=numbers.resolution, default=None, help="mesh resolution for generated faces")
 
 
 def parse_assignments(values: list[str]) -> tuple[dict[str, float], float | None, str | None, str | None]:

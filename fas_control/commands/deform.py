@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FasError
+from . import numbers
 from ..model import COMBINE_MODES, VARIANTS, Deformer, load_face
 from ..model.faces import SPEC_HELP
 
@@ -14,7 +15,7 @@ MESH_FORMATS = (".obj", ".ply", ".glb")
 
 def add_arguments(parser) -> None:
     parser.add_argument("--face", required=True, metavar="SPEC", help=SPEC_HELP)
-    parser.add_argument("--resolution", type=int, default=None, metavar="N",
+    parser.add_argument("--resolution", type=numbers.resolution, default=None, metavar="N",
                         help="resolution of the default face (about N vertices)")
     parser.add_argument("--rig", default=None, metavar="FILE", help="rig TOML (required for mesh:)")
     parser.add_argument("--landmarks", default=None, metavar="FILE",

@@ -11,6 +11,7 @@ import json
 import sys
 from pathlib import Path
 
+from fas_control.commands import numbers
 from fas_control.paths import config_path
 
 DEMO_MAPPING = "demo.toml"
@@ -18,11 +19,11 @@ DEMO_MAPPING = "demo.toml"
 
 def add_arguments(p):
     p.add_argument("--out", default="out/demo", help="output folder (default out/demo)")
-    p.add_argument("--seconds", type=float, default=12.5, help="length of the performance")
-    p.add_argument("--live-fps", type=float, default=60.0, help="the live loop's frame rate")
-    p.add_argument("--fps", type=float, default=30.0, help="the video's frame rate")
-    p.add_argument("--size", type=int, default=512, help="video frame size in pixels (square)")
-    p.add_argument("--resolution", type=int, help="default-face vertex count")
+    p.add_argument("--seconds", type=numbers.seconds, default=12.5, help="length of the performance")
+    p.add_argument("--live-fps", type=numbers.fps, default=60.0, help="the live loop's frame rate")
+    p.add_argument("--fps", type=numbers.fps, default=30.0, help="the video's frame rate")
+    p.add_argument("--size", type=numbers.pixels, default=512, help="video frame size in pixels (square)")
+    p.add_argument("--resolution", type=numbers.resolution, help="default-face vertex count")
     p.add_argument("--no-sheet", action="store_true", help="skip the AU contact sheet")
 
 

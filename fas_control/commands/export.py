@@ -4,6 +4,7 @@ from __future__ import annotations
 import sys
 import warnings
 
+from fas_control.commands import numbers
 from fas_control.errors import FasError
 
 
@@ -14,9 +15,9 @@ def add_arguments(p):
     p.add_argument("--log", metavar="JSONL", help="write SOURCE as a take log (import a .csv or .mid); .gz compresses")
     p.add_argument("--mapping", help="for --openface: map the events through this mapping instead of the take's")
     p.add_argument("--face", help="for --openface: face spec (its AU library decides the AUs)")
-    p.add_argument("--fps", type=float, help="for --openface: frame rate (default: the take's, else 30)")
-    p.add_argument("--from", dest="from_s", type=float, metavar="T", help="start T seconds into the take")
-    p.add_argument("--to", dest="to_s", type=float, metavar="T", help="stop T seconds into the take")
+    p.add_argument("--fps", type=numbers.fps, help="for --openface: frame rate (default: the take's, else 30)")
+    p.add_argument("--from", dest="from_s", type=numbers.seconds, metavar="T", help="start T seconds into the take")
+    p.add_argument("--to", dest="to_s", type=numbers.seconds, metavar="T", help="stop T seconds into the take")
     p.add_argument("--device", default="midi", help="device alias for the events of a .mid file (default midi)")
     p.add_argument("--quiet", action="store_true")
 

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FasError
+from . import numbers
 from ..paths import config_path
 
 
@@ -20,9 +21,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="numbers in a mapping are 0..1 (unit) or OpenFace 0..5")
     parser.add_argument("--render", metavar="PNG", help="write a rendered image")
     parser.add_argument("--out", metavar="NPZ", help="write rest, deformed (float64) and faces (int) arrays")
-    parser.add_argument("--width", type=int, default=512)
-    parser.add_argument("--height", type=int, default=512)
-    parser.add_argument("--resolution", type=int, default=None, help="mesh resolution for generated faces")
+    parser.add_argument("--width", type=numbers.pixels, default=512)
+    parser.add_argument("--height", type=numbers.pixels, default=512)
+    parser.add_argument("--resolution", type=numbers.resolution, default=None, help="mesh resolution for generated faces")
 
 
 def expression_state(text: str, emotions_path=None, scale: str = "unit"):

@@ -1,6 +1,7 @@
 """Bind the next control you move to a target, writing it into a mapping file (MIDI learn)."""
 from __future__ import annotations
 
+from fas_control.commands import numbers
 from fas_control.mapping.learn import DEFAULT_THRESHOLD, learn
 
 
@@ -10,10 +11,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--mapping", required=True, help="mapping file to write the binding into (created if missing)")
     parser.add_argument("--target", required=True, help="AU12, L12, muscle:NAME, jaw, emotion:NAME or action:NAME")
     parser.add_argument("--alias", help="device alias to use in the mapping (default: the one with this spec)")
-    parser.add_argument("--timeout", type=float, default=30.0, help="seconds to wait for a move (default 30)")
+    parser.add_argument("--timeout", type=numbers.seconds, default=30.0, help="seconds to wait for a move (default 30)")
     parser.add_argument("--threshold", type=float, default=DEFAULT_THRESHOLD,
                         help=f"how far (0..1) a control must move to count, ignoring jitter (default {DEFAULT_THRESHOLD})")
-    parser.add_argument("--calibrate", type=float, default=0.0, metavar="SECONDS",
+    parser.add_argument("--calibrate", type=numbers.seconds, default=0.0, metavar="SECONDS",
                         help="after the move, record the control's raw min/max for SECONDS and write raw = [min, max]")
 
 

@@ -4,25 +4,27 @@ from __future__ import annotations
 import json
 import sys
 
+from fas_control.commands import numbers
+
 
 def add_arguments(p):
     p.add_argument("--device", action="append", metavar="ALIAS=SPEC", help="a device (repeatable); "
                    "default: the mapping's [devices] table")
     p.add_argument("--mapping", required=True, help="mapping file (configs/mappings/*.toml)")
     p.add_argument("--face", default="default", help="default | waters:PATH | mesh:PATH")
-    p.add_argument("--resolution", type=int, help="default-face vertex count")
+    p.add_argument("--resolution", type=numbers.resolution, help="default-face vertex count")
     p.add_argument("--rig", help="rig file (for mesh: faces)")
     p.add_argument("--library", help="AU library (default: configs/au/<face>.toml)")
     p.add_argument("--record", metavar="LOG", help="record the take to this log file")
-    p.add_argument("--fps", type=float, default=60.0)
-    p.add_argument("--size", type=int, default=512, help="rendered frame size in pixels (square)")
+    p.add_argument("--fps", type=numbers.fps, default=60.0)
+    p.add_argument("--size", type=numbers.pixels, default=512, help="rendered frame size in pixels (square)")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--window", action="store_true", help="show a desktop window")
-    out.add_argument("--preview", type=int, metavar="PORT", help="browser preview on http://127.0.0.1:PORT/")
+    out.add_argument("--preview", type=numbers.port, metavar="PORT", help="browser preview on http://127.0.0.1:PORT/")
     out.add_argument("--headless", action="store_true", help="no display output (tests, recording)")
     p.add_argument("--host", default="127.0.0.1", help="preview address (default 127.0.0.1 only)")
     p.add_argument("--video", metavar="FILE", help="also write the rendered frames to an MP4 or PNG folder")
-    p.add_argument("--seconds", type=float, help="stop after this many seconds")
+    p.add_argument("--seconds", type=numbers.seconds, help="stop after this many seconds")
     p.add_argument("--summary", metavar="FILE", help="write the take's summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no status line")
 

@@ -5,26 +5,28 @@ import sys
 import time
 import warnings
 
+from fas_control.commands import numbers
+
 
 def add_arguments(p):
     p.add_argument("log", metavar="LOG", help="take log (.jsonl[.gz]), OpenFace CSV (.csv) or MIDI file (.mid)")
     p.add_argument("--mapping", help="replay through this mapping instead of the one the take recorded")
     p.add_argument("--face", help="face spec (default: the take's face, else default)")
-    p.add_argument("--resolution", type=int, help="default-face vertex count")
+    p.add_argument("--resolution", type=numbers.resolution, help="default-face vertex count")
     p.add_argument("--rig", help="rig file (for mesh: faces)")
     p.add_argument("--library", help="AU library (default: configs/au/<face>.toml)")
-    p.add_argument("--from", dest="from_s", type=float, metavar="T", help="start T seconds into the take")
-    p.add_argument("--to", dest="to_s", type=float, metavar="T", help="stop T seconds into the take")
-    p.add_argument("--speed", type=float, default=1.0, metavar="X", help="play X times faster (default 1)")
-    p.add_argument("--fps", type=float, help="frame rate (default: the take's, else 30)")
-    p.add_argument("--size", type=int, default=512, help="frame size in pixels (square)")
+    p.add_argument("--from", dest="from_s", type=numbers.seconds, metavar="T", help="start T seconds into the take")
+    p.add_argument("--to", dest="to_s", type=numbers.seconds, metavar="T", help="stop T seconds into the take")
+    p.add_argument("--speed", type=numbers.speed, default=1.0, metavar="X", help="play X times faster (default 1)")
+    p.add_argument("--fps", type=numbers.fps, help="frame rate (default: the take's, else 30)")
+    p.add_argument("--size", type=numbers.pixels, default=512, help="frame size in pixels (square)")
     p.add_argument("--grid", action="store_true", help="frames on the fps time grid even for a live take "
                    "(default there: exactly the frames the live loop computed, from its frame marks)")
     p.add_argument("--out", metavar="FILE", help="render offline, as fast as possible, to an MP4 or a PNG folder")
     p.add_argument("--device", default="midi", help="device alias for the events of a .mid file (default midi)")
     out = p.add_mutually_exclusive_group()
     out.add_argument("--window", action="store_true", help="real time: show a desktop window")
-    out.add_argument("--preview", type=int, metavar="PORT", help="real time: browser preview on PORT")
+    out.add_argument("--preview", type=numbers.port, metavar="PORT", help="real time: browser preview on PORT")
     out.add_argument("--headless", action="store_true", help="real time without display (timing only)")
     p.add_argument("--host", default="127.0.0.1", help="preview address")
     p.add_argument("--quiet", action="store_true", help="no progress bar or notes")

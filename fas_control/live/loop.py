@@ -190,7 +190,7 @@ class LiveSession:
 
         Early start: input that arrives while the face is at rest (no input in the last frame
         period) and the renderer is idle starts the frame at once, so an onset shows after one
-        render, not after up to a frame period more; the deadline grid then restarts from it.
+        render, not after up to a frame period more; the deadline grid stays (rate <= fps).
         """
         while True:
             now = time.monotonic_ns()
@@ -264,9 +264,8 @@ class LiveSession:
                     start = self._wait_for_frame(deadline, last_input_frame, period_ns, worker)
                     if start is None:
                         break
-                    if start < deadline:  # early start: the grid restarts at this frame
-                        t0 = start - frame_time(0, k, self.fps)
-                        deadline = start
+                    if start < deadline:  # early start: this frame moves ahead within its slot; the
+                        deadline = start  # grid stays, so the rate never exceeds fps (issue 15.8)
                 elif now - deadline > period_ns:  # late by more than a frame: skip, never pile up
                     missed = int((now - deadline) // period_ns)
                     self.stats.frames_missed(missed)
