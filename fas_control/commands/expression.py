@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FasError
-from . import numbers
+from ..outfiles import make_parent
 from ..paths import config_path
+from . import numbers
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -69,7 +70,7 @@ def run(args) -> int:
     deformed = np.asarray(deformer.deform(activations, jaw=jaw), dtype=np.float64)
     if args.out:
         out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
+        make_parent(out)
         np.savez(out, rest=rest, deformed=deformed, faces=np.asarray(face.faces, dtype=np.int64))
         print(f"wrote {out}")
     if args.render:

@@ -62,7 +62,16 @@ def run(args):
                           status_stream=None if args.quiet else sys.stderr)
     with stop_on_signals(session.stop_event):
         summary = session.run(duration_s=args.seconds)
+    failed = list(summary.stats.get("write_errors") or ())
     if args.summary:
-        with open(args.summary, "w") as fh:
-            json.dump(summary.as_dict(), fh, indent=1)
+        try:
+            with open(args.summary, "w") as fh:
+                json.dump(summary.as_dict(), fh, indent=1)
+        except OSError as exc:
+            failed.append(f"{args.summary}: cannot write the summary: {exc.strerror or exc}")
+            print(f"fas-control: error: {failed[-1]}", file=sys.stderr)
+    if failed:
+        print(f"fas-control: error: the take ran, but {len(failed)} file(s) were not written whole: "
+              + "; ".join(failed), file=sys.stderr)
+        return 1
     return 0

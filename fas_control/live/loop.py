@@ -37,8 +37,9 @@ class LiveSummary:
 class RenderWorker:
     """The one thread that owns the GL context: renders the latest submitted vertices, newest wins."""
 
-    def __init__(self, face, width: int, height: int, outputs, stats: LiveStats):
+    def __init__(self, face, width: int, height: int, outputs, stats: LiveStats, errors: dict | None = None):
         self._face, self._size, self._outputs, self._stats = face, (width, height), list(outputs), stats
+        self.errors = {} if errors is None else errors  # output name -> its first failure (reported once)
         self._cond = threading.Condition()
         self._job = None
         self._rendering = False
@@ -91,7 +92,7 @@ class RenderWorker:
                     try:
                         out.write(k, t_ns, image)
                     except Exception as exc:  # an output failing never stops the face
-                        log.warning("output %s failed: %s", type(out).__name__, exc)
+                        output_failed(out, exc, self.errors)
                 with self._cond:
                     self._rendering = False
         finally:
@@ -108,6 +109,14 @@ class RenderWorker:
             self._closing = True
             self._cond.notify()
         self._thread.join(30)
+
+
+def output_failed(out, exc: BaseException, errors: dict) -> None:
+    """Report an output's first failure at once, naming its file; later ones only count."""
+    name = str(getattr(out, "path", None) or type(out).__name__)
+    if name not in errors:
+        errors[name] = f"{name}: {getattr(exc, 'strerror', None) or exc}"
+        log.error("%s: writing failed: %s; the take goes on without it", name, getattr(exc, "strerror", None) or exc)
 
 
 class LiveSession:
@@ -130,6 +139,8 @@ class LiveSession:
         self._buffer = EventBuffer()  # bounded: a flood is dropped and counted past its capacity
         self._dropped_logged = 0
         self.pipeline_errors = 0  # frames whose computation raised (the last good face was shown)
+        self.write_errors: list[str] = []  # take logs that could not be written whole
+        self.output_errors: dict[str, str] = {}  # outputs (a video on a full disk...) that failed
         self._reported: set[str] = set()
         self._writer = None
         self._logs: list[Path] = []
@@ -153,8 +164,11 @@ class LiveSession:
 
     def _stop_log(self) -> None:
         if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+            writer, self._writer = self._writer, None
+            try:
+                writer.close()
+            except Exception as exc:  # noqa: BLE001 - already reported when it happened; the exit code says it
+                self.write_errors.append(str(exc))
 
     # --- actions -------------------------------------------------------------------------------
     def _perform(self, action) -> None:
@@ -242,7 +256,8 @@ class LiveSession:
         self._t0 = time.monotonic_ns()
         if self.record_path is not None:
             self._start_log(self.record_path)
-        worker = RenderWorker(self.pipeline.face, *self.size, self.outputs, self.stats) if self.render else None
+        worker = (RenderWorker(self.pipeline.face, *self.size, self.outputs, self.stats, self.output_errors)
+                  if self.render else None)
         for alias, reader in self.readers.items():
             reader.start(self._buffer.put)
         period_ns = 1e9 / self.fps
@@ -301,7 +316,10 @@ class LiveSession:
                 worker.close()
             self._stop_log()
             for out in self.outputs:
-                out.close()
+                try:
+                    out.close()
+                except Exception as exc:  # noqa: BLE001 - e.g. a video that cannot be finished on a full disk
+                    output_failed(out, exc, self.output_errors)
             if self.status_stream is not None:
                 self._print_status(final=True)
         return LiveSummary((time.monotonic_ns() - t0) / 1e9, {**self.stats.as_dict(), **self.faults()},
@@ -311,7 +329,8 @@ class LiveSession:
         """What the take survived: input dropped by the full buffer, values dropped as not finite,
         frames that kept the last good face."""
         engine = self.pipeline.engine
-        return {"input_dropped": self._buffer.dropped_total,
+        return {"write_errors": list(self.write_errors) + list(self.output_errors.values()),
+                "input_dropped": self._buffer.dropped_total,
                 "non_finite_dropped": getattr(engine, "non_finite", 0),
                 "bad_states": getattr(self.pipeline, "bad_states", 0), "pipeline_errors": self.pipeline_errors}
 

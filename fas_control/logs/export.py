@@ -5,6 +5,8 @@ import re
 from pathlib import Path
 from typing import Iterable, Iterator
 
+from fas_control.outfiles import make_parent
+
 OPENFACE_AUS = (1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 17, 20, 23, 25, 26, 45)
 _AU_KEY = re.compile(r"([LR]?)(\d+)\Z")
 
@@ -50,7 +52,7 @@ def openface_rows(frames: Iterable[tuple[int, int, dict[str, float]]], start_ns:
 def write_openface_csv(path, frames, start_ns: int, extra_aus: Iterable[int] = ()) -> int:
     """Write the rows with OpenFace's own `", "` separator; returns the number of frames."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_parent(path)
     count = -1
     with open(path, "w", encoding="utf-8", newline="\n") as fh:
         for row in openface_rows(frames, start_ns, extra_aus):

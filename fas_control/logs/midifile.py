@@ -10,6 +10,7 @@ import mido
 
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
+from fas_control.outfiles import make_parent
 
 from .format import END, make_header
 from .reader import Take
@@ -160,6 +161,6 @@ def write_midi_file(events, path, start_ns: int, ticks_per_beat: int = EXPORT_TI
         midi.tracks.append(track)
     if not midi.tracks:
         raise FasError(f"{path}: the take has no MIDI events to export")
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    make_parent(path)
     midi.save(path)
     return sum(len(v) for v in by_device.values())

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
+from fas_control.outfiles import make_parent
 
 from .format import END, MAX_AHEAD_NS, check_header, encode, encode_events, event_record, normalize_header
 
@@ -43,8 +44,8 @@ class TakeWriter:
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._closed = False
         self._wrote_end = False
+        make_parent(self.path)
         try:  # opened here so a bad path fails at once; the thread writes
-            self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "wb")
         except OSError as exc:
             raise FasError(f"{self.path}: cannot write the take log: {exc.strerror or exc}") from None

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FasError
+from ..outfiles import make_parent
 from .fast import FaceDraw
 from .gl import PACKAGES, choose_platform
 from .normals import VertexNormals
@@ -419,7 +420,7 @@ def save_png(image: np.ndarray, path) -> Path:
     from PIL import Image
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    make_parent(path)
     Image.fromarray(np.asarray(image, dtype=np.uint8)).save(path)
     return path
 

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FasError
+from ..outfiles import make_folder, make_parent
 
 VIDEO_SUFFIXES = {".mp4", ".mov", ".mkv", ".avi", ".webm"}
 
@@ -36,12 +37,12 @@ class VideoWriter:
         self._writer = None
         self._size = None
         if self.to_folder:
-            self.path.mkdir(parents=True, exist_ok=True)
+            make_folder(self.path)
         else:
             if self.path.suffix.lower() not in VIDEO_SUFFIXES:
                 raise FasError(f"{self.path}: unknown video type {self.path.suffix!r}; "
                                f"use one of {', '.join(sorted(VIDEO_SUFFIXES))} or a folder for PNGs")
-            self.path.parent.mkdir(parents=True, exist_ok=True)
+            make_parent(self.path)
             import imageio.v2 as imageio
 
             try:
@@ -69,13 +70,46 @@ class VideoWriter:
         self.frames += 1
 
     def close(self) -> None:
-        """Finish the file (safe to call twice)."""
+        """Finish the file (safe to call twice); FasError naming it when it could not be finished
+        (ffmpeg does not fail its caller on a full disk: the file is checked)."""
         if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+            writer, self._writer = self._writer, None
+            try:
+                writer.close()
+            except Exception as exc:  # noqa: BLE001 - ffmpeg's own failure to finish
+                raise FasError(f"{self.path}: the video could not be finished ({exc})") from None
+            if self.path.suffix.lower() in (".mp4", ".mov") and not mp4_is_complete(self.path):
+                raise FasError(f"{self.path}: the video could not be finished (no space left on the disk, "
+                               f"or the file was cut off); it will not play")
 
     def __enter__(self) -> "VideoWriter":
         return self
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def mp4_is_complete(path) -> bool:
+    """True when the MP4/MOV file's top-level boxes run to its end and include `moov` (the index
+    ffmpeg writes last): a file cut off by a full disk fails. Reads only the box headers."""
+    try:
+        size = Path(path).stat().st_size
+        with open(path, "rb") as fh:
+            at, boxes = 0, set()
+            while at < size:
+                fh.seek(at)
+                head = fh.read(16)
+                if len(head) < 8:
+                    return False
+                length, kind = int.from_bytes(head[:4], "big"), head[4:8]
+                if length == 1 and len(head) == 16:
+                    length = int.from_bytes(head[8:16], "big")
+                elif length == 0:
+                    length = size - at
+                if length < 8:
+                    return False
+                boxes.add(kind)
+                at += length
+            return at == size and b"moov" in boxes
+    except OSError:
+        return False
