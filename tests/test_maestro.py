@@ -48,6 +48,7 @@ def test_twin_decodes_what_the_output_encodes(targets, protocol, multi, device):
 def write_mapping(path: Path, box: SerialBox) -> Path:
     path.write_text(f'[devices]\npots = {{ spec = "serial:{box.path}?protocol=text" }}\n'
                     '[[binding]]\ncontrol = "pots.pot0"\ntarget = "AU12"\n'
+                    'smoothing = { min_cutoff = 1.0, beta = 0.3, d_cutoff = 1.0 }\n'
                     '[[binding]]\ncontrol = "pots.pot1"\ntarget = "AU26"\n'
                     '[[binding]]\ncontrol = "pots.pot2"\ntarget = "action:estop"\n')
     return path
@@ -118,7 +119,9 @@ def sweep(n=60):
 def test_live_take_replays_to_the_same_command_stream_bit_for_bit(tmp_path):
     box, twin = SerialBox("text", "idle"), MaestroBox()
     try:
-        session, bank, mapping = session_for(tmp_path, box, twin, arm=True)
+        live_frames = {}
+        session, bank, mapping = session_for(tmp_path, box, twin, arm=True,
+                                             frame_taps=[lambda k, t, v: live_frames.__setitem__(t, v.copy())])
         thread, _ = run_in_thread(session)
         wait_connected(session)
         perform(box, sweep())
@@ -133,6 +136,19 @@ def test_live_take_replays_to_the_same_command_stream_bit_for_bit(tmp_path):
         assert last_targets(live) == {ch: a.default * 4 for ch, a in LIMITS.items()}  # parked at the end
         take = read_take(tmp_path / "take.jsonl")
         assert any(r.get("type") == "actuate" for r in take.records)
+        # the frames replay exactly too: events batched as the live loop applied them (on arrival)
+        from fas_control.logs.replay import build_pipeline, replay_frames
+
+        replayed, _ = build_pipeline(take)
+        times = sorted(live_frames)
+        period = 1_000_000_000 // 60
+        compared = 0
+        for _, t, vertices in replay_frames(take, replayed, 60.0):  # grid frame j: the newest live frame before j + 1
+            newest = max((lt for lt in times if lt < t + period), default=None)
+            if newest is not None:
+                np.testing.assert_array_equal(vertices, live_frames[newest])
+                compared += 1
+        assert compared > 30
         wires = []
         for _ in range(2):
             replay_twin = MaestroBox()

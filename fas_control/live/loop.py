@@ -3,7 +3,6 @@ actuators), the take log."""
 from __future__ import annotations
 
 import logging
-import queue
 import sys
 import threading
 import time
@@ -11,6 +10,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from fas_control.events import ControlEvent
+from fas_control.events_buffer import EventBuffer
+from fas_control.outputs.driver import output_failed  # noqa: F401 (kept importable from here)
 from fas_control.pipeline import Pipeline, frame_time
 
 from .stats import LiveStats, status_line
@@ -62,10 +63,14 @@ class LiveSession:
         self.servo_lateness_ns: list[int] = []  # per servo frame: sent - its grid time (bench/outputs.py)
         self.stats = LiveStats()
         self.stop_event = threading.Event()
-        self._queue: queue.SimpleQueue[ControlEvent] = queue.SimpleQueue()
+        self._buffer = EventBuffer()  # bounded: a flood is dropped and counted past its capacity
+        self._dropped_logged = 0
+        self.pipeline_errors = 0  # frames whose computation raised (the last good face was shown)
+        self.write_errors: list[str] = []  # take logs that could not be written whole
+        self.output_errors: dict[str, str] = {}  # outputs (a video on a full disk...) that failed
+        self._reported: set[str] = set()
         self._writer = None
         self._logs: list[Path] = []
-        self._pending: list[ControlEvent] = []
 
     # --- the take log --------------------------------------------------------------------------
     def _start_log(self, path: Path | None = None) -> None:
@@ -76,16 +81,21 @@ class LiveSession:
         if path is None:
             self.takes_dir.mkdir(parents=True, exist_ok=True)
             path = self.takes_dir / time.strftime("take-%Y%m%d-%H%M%S.jsonl")
-        header = {**self.header, "devices": {a: r.spec for a, r in self.readers.items()}, "fps": self.fps,
-                  "start_ns": self._t0}
+        from fas_control.logs.format import face_files
+
+        header = {"face_files": face_files(self.pipeline), **self.header,
+                  "devices": {a: r.spec for a, r in self.readers.items()}, "fps": self.fps, "start_ns": self._t0}
         self._writer = TakeWriter(path, header)
         self._logs.append(Path(path))
         log.info("recording to %s", path)
 
     def _stop_log(self) -> None:
         if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+            writer, self._writer = self._writer, None
+            try:
+                writer.close()
+            except Exception as exc:  # noqa: BLE001 - already reported when it happened; the exit code says it
+                self.write_errors.append(str(exc))
 
     # --- actions -------------------------------------------------------------------------------
     def _perform(self, action) -> None:
@@ -116,26 +126,14 @@ class LiveSession:
     # --- the loop ------------------------------------------------------------------------------
     def _drain(self, deadline_ns: int) -> list[ControlEvent]:
         """Events that arrived by the deadline, in arrival order; later ones wait for the next frame."""
-        while True:
-            try:
-                self._pending.append(self._queue.get_nowait())
-            except queue.Empty:
-                break
-        if not self._pending:
-            return []
-        self._pending.sort(key=lambda e: e.t_ns)
-        n = 0
-        while n < len(self._pending) and self._pending[n].t_ns <= deadline_ns:
-            n += 1
-        due, self._pending = self._pending[:n], self._pending[n:]
-        return due
+        return self._buffer.take(deadline_ns)
 
     def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, driver) -> int | None:
         """Wait for the frame's deadline and return its time (None when stopped).
 
         Early start: input that arrives while the face is at rest (no input in the last frame
         period) and the renderer is idle starts the frame at once, so an onset shows after one
-        render, not after up to a frame period more; the deadline grid then restarts from it.
+        render, not after up to a frame period more; the deadline grid stays (rate <= fps).
         With actuators, events are applied as they arrive and the actuators follow at once, and
         servo frames go out on their own grid while the loop waits.
         """
@@ -147,12 +145,13 @@ class LiveSession:
                 return deadline
             if self.stop_event.is_set():
                 return None
-            if self.actuators and self._pending:  # all arrived before now < deadline: this frame's events
-                events, self._pending = sorted(self._pending, key=lambda e: e.t_ns), []
-                self._apply(events)
-                self._early += events
-                self._actuate(time.monotonic_ns(), "step")
-            waiting = bool(self._pending) or bool(self._early)
+            if self.actuators and self._buffer:  # all arrived before now < deadline: this frame's events
+                events = self._buffer.take(now)
+                if events:
+                    self._apply_guarded(events)
+                    self._early += events
+                    self._actuate(time.monotonic_ns(), "step")
+            waiting = bool(self._buffer) or bool(self._early)
             onset = self.early_start and waiting and now - last_input_frame_ns >= period_ns
             if onset and driver.idle:
                 return now
@@ -160,10 +159,7 @@ class LiveSession:
             if self._servo_next is not None:
                 wait_ns = min(wait_ns, max(0, self._servo_next - now))
             wait_s = min(wait_ns / 1e9, 0.001 if onset else 0.05)  # onset: poll for the renderer
-            try:
-                self._pending.append(self._queue.get(timeout=wait_s))
-            except queue.Empty:
-                pass
+            self._buffer.wait(wait_s)
 
     # --- actuators -------------------------------------------------------------------------------
     def _actuate(self, t_ns: int, op: str) -> None:
@@ -208,12 +204,56 @@ class LiveSession:
             self._actuate(t, "step")
 
     def _apply(self, events: list[ControlEvent]) -> None:
-        for event in events:
-            if self._writer is not None:
-                self._writer.write(event)
-            for action in self.pipeline.feed(event):
-                self._perform(action)
+        """Log every event, then feed the batch coalesced (one value per moved control)."""
+        if self._writer is not None and events:
+            self._writer.write_many(events)
+        for action in self.pipeline.feed_frame(events):
+            self._perform(action)
         self.stats.events_applied(len(events))
+
+    def _apply_guarded(self, events: list[ControlEvent]) -> None:
+        try:
+            self._apply(events)
+        except Exception as exc:  # noqa: BLE001 - a bad value must never end the take
+            self._pipeline_error(exc)
+
+    def _pipeline_error(self, exc: BaseException) -> None:
+        self.pipeline_errors += 1
+        message = f"{type(exc).__name__}: {exc}"
+        if message not in self._reported:
+            self._reported.add(message)
+            log.error("frame %d: %s (the face keeps its last good state; the take goes on)",
+                      self.stats.frames_computed, message)
+
+    def _compute(self, drained: list[ControlEvent], deadline: int, last_frame):
+        """Apply the frame's events and sample its face; an error in the pipeline is counted and
+        reported once per kind, and the face keeps its last good shape (the show goes on)."""
+        try:
+            self._apply(drained)
+            if drained and self.actuators:
+                self._actuate(time.monotonic_ns(), "step")
+            self.pipeline.tick(deadline)
+            frame = self._driver.sample(self.pipeline, self._k, deadline)
+        except Exception as exc:  # noqa: BLE001 - a bad value must never end the take
+            self._pipeline_error(exc)
+            if last_frame is not None:
+                import dataclasses
+
+                frame = dataclasses.replace(last_frame, k=self._k, t_ns=deadline)
+            else:
+                from fas_control.outputs import Frame
+
+                frame = Frame(self._k, deadline,
+                              vertices=self.pipeline.face.vertices if self._driver.wants_vertices else None)
+        dropped = self._buffer.dropped_total
+        if dropped != self._dropped_logged:
+            if self._dropped_logged == 0:
+                log.warning("input flood: the event buffer is full (%d events); newer events are dropped "
+                            "and counted", self._buffer.capacity)
+            self._dropped_logged = dropped
+            if self._writer is not None:
+                self._writer.write_record("input_dropped", t_ns=deadline, devices=dict(self._buffer.dropped))
+        return frame
 
     def run(self, duration_s: float | None = None) -> LiveSummary:
         """Run until stop_event is set (Ctrl-C, SIGTERM, a window closed) or for duration_s seconds."""
@@ -232,9 +272,9 @@ class LiveSession:
 
             sinks.append(Output())  # renders and drops the picture
         driver = self._driver = FrameDriver(self.pipeline.face, sinks + self.actuators, self.size, stats=self.stats,
-                                            want_vertices=bool(self.frame_taps))
+                                            want_vertices=bool(self.frame_taps), errors=self.output_errors)
         for alias, reader in self.readers.items():
-            reader.start(self._queue.put)
+            reader.start(self._buffer.put)
         period_ns = 1e9 / self.fps
         t0 = self._t0 = time.monotonic_ns()
         if self._writer is not None:
@@ -246,6 +286,7 @@ class LiveSession:
         next_status = t0 + int(self.status_every * 1e9)
         k = 0
         last_input_frame = t0 - int(period_ns)  # when a frame last showed new input
+        frame = None
         try:
             while not self.stop_event.is_set():
                 deadline = frame_time(t0, k, self.fps)
@@ -256,9 +297,8 @@ class LiveSession:
                     start = self._wait_for_frame(deadline, last_input_frame, period_ns, driver)
                     if start is None:
                         break
-                    if start < deadline:  # early start: the grid restarts at this frame
-                        t0 = start - frame_time(0, k, self.fps)
-                        deadline = start
+                    if start < deadline:  # early start: this frame moves ahead within its slot; the
+                        deadline = start  # grid stays, so the rate never exceeds fps (issue 15.8)
                 elif now - deadline > period_ns:  # late by more than a frame: skip, never pile up
                     missed = int((now - deadline) // period_ns)
                     self.stats.frames_missed(missed)
@@ -268,11 +308,8 @@ class LiveSession:
                 due, self._early = self._early + drained, []
                 if due:
                     last_input_frame = deadline
-                self._apply(drained)
-                if drained and self.actuators:
-                    self._actuate(time.monotonic_ns(), "step")
-                self.pipeline.tick(deadline)
-                frame = driver.sample(self.pipeline, k, deadline)
+                self._k = k
+                frame = self._compute(drained, deadline, frame)
                 if self._writer is not None:
                     self._writer.write_record("frame", k=k, t_ns=deadline)
                 self.stats.frame_computed()
@@ -288,7 +325,10 @@ class LiveSession:
         finally:
             for reader in self.readers.values():
                 reader.stop()
-            self._apply(self._drain(2**63 - 1))  # what arrived before the stop is kept
+            try:
+                self._apply(self._drain(2**63 - 1))  # what arrived before the stop is kept
+            except Exception as exc:  # noqa: BLE001 - the log still closes
+                log.error("after the last frame: %s: %s", type(exc).__name__, exc)
             try:
                 self._park()
             finally:
@@ -298,12 +338,24 @@ class LiveSession:
                     self._stop_log()
                     for out in self.outputs:
                         if all(out is not sink for sink in sinks):
-                            out.close()
+                            try:
+                                out.close()
+                            except Exception as exc:  # noqa: BLE001 - e.g. a video that cannot be finished
+                                output_failed(out, exc, self.output_errors)
                     if self.status_stream is not None:
                         self._print_status(final=True)
                     sys.setswitchinterval(switch_interval)
-        return LiveSummary((time.monotonic_ns() - t0) / 1e9, self.stats.as_dict(),
+        return LiveSummary((time.monotonic_ns() - t0) / 1e9, {**self.stats.as_dict(), **self.faults()},
                            [r.status() for r in self.readers.values()], self._logs)
+
+    def faults(self) -> dict:
+        """What the take survived: input dropped by the full buffer, values dropped as not finite,
+        frames that kept the last good face."""
+        engine = self.pipeline.engine
+        return {"write_errors": list(self.write_errors) + list(self.output_errors.values()),
+                "input_dropped": self._buffer.dropped_total,
+                "non_finite_dropped": getattr(engine, "non_finite", 0),
+                "bad_states": getattr(self.pipeline, "bad_states", 0), "pipeline_errors": self.pipeline_errors}
 
     def _print_status(self, final: bool) -> None:
         """Rewrite one line on a terminal; one line per second into a file or pipe."""

@@ -12,8 +12,9 @@ from pathlib import Path
 
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
+from fas_control.outfiles import make_parent
 
-from .format import END, check_header, encode, event_record, normalize_header
+from .format import END, MAX_AHEAD_NS, check_header, encode, encode_events, event_record, normalize_header
 
 log = logging.getLogger("fas_control.logs")
 FLUSH_INTERVAL_S = 0.1  # at most this much of a take is lost on kill -9 or power loss
@@ -43,8 +44,8 @@ class TakeWriter:
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._closed = False
         self._wrote_end = False
+        make_parent(self.path)
         try:  # opened here so a bad path fails at once; the thread writes
-            self.path.parent.mkdir(parents=True, exist_ok=True)
             self._file = open(self.path, "wb")
         except OSError as exc:
             raise FasError(f"{self.path}: cannot write the take log: {exc.strerror or exc}") from None
@@ -56,6 +57,10 @@ class TakeWriter:
         """Queue one control event for the log; never blocks."""
         self._queue.put(event)
 
+    def write_many(self, events: list[ControlEvent]) -> None:
+        """Queue a batch of control events (one frame's) for the log; never blocks."""
+        self._queue.put(list(events))
+
     def write_record(self, type: str, **fields) -> None:
         """Queue another record, e.g. write_record("frame", k=k, t_ns=deadline)."""
         self._wrote_end = self._wrote_end or type == END
@@ -66,8 +71,9 @@ class TakeWriter:
         if self._closed:
             return self.final_path
         self._closed = True
-        if not self._wrote_end:
-            self._queue.put({"type": END, "t_ns": time.monotonic_ns()})
+        if not self._wrote_end:  # (kept within the span a reader accepts, for a header with a made-up start)
+            end = min(time.monotonic_ns(), self.header["start_ns"] + MAX_AHEAD_NS)
+            self._queue.put({"type": END, "t_ns": end})
         self._queue.put(_CLOSE)
         self._thread.join()
         self._file.close()
@@ -112,6 +118,21 @@ class TakeWriter:
     def _write_item(self, item) -> bool:
         if self.error is not None:
             return False
+        if isinstance(item, list):  # a frame's events, encoded in one go
+            if self.error is not None:
+                return False
+            data, bad = encode_events(item)
+            if bad:
+                self.skipped += bad
+                self.skip_reason = "an event value that is not a finite number"
+            try:
+                self._file.write(data)
+            except OSError as exc:
+                self._fail(exc)
+                return False
+            self.events_written += len(item) - bad
+            self.records_written += len(item) - bad
+            return bool(data)
         try:
             if isinstance(item, ControlEvent):
                 self._file.write(encode(event_record(item)))
@@ -124,8 +145,8 @@ class TakeWriter:
             self.skipped += 1
             self.skip_reason = f"{type(exc).__name__}: {exc}"
             return False
-        except OSError as exc:  # disk full, device gone: kept and reported at close
-            self.error = exc
+        except OSError as exc:  # disk full, device gone: reported at once, the take goes on
+            self._fail(exc)
             return False
 
     def _sync(self) -> None:
@@ -133,7 +154,14 @@ class TakeWriter:
             self._file.flush()
             os.fsync(self._file.fileno())
         except OSError as exc:
-            self.error = self.error or exc
+            self._fail(exc)
+
+    def _fail(self, exc: OSError) -> None:
+        """The first write failure: say so at once, naming the file; later records are not written."""
+        if self.error is None:
+            self.error = exc
+            log.error("%s: writing the take log failed: %s; the take goes on, unrecorded from here",
+                      self.path, exc.strerror or exc)
 
 
 def compress_file(path) -> Path:

@@ -112,7 +112,10 @@ def load_actuators(path, known=None) -> ActuatorFile:
         raise ConfigErrors([ConfigError(path, None, None, f"cannot read: {exc.strerror or exc}")]) from None
     except UnicodeDecodeError as exc:
         raise ConfigErrors([ConfigError(path, None, None, f"not UTF-8 text: {exc}")]) from None
-    data = parse_toml(text, path)
+    try:
+        data = parse_toml(text, path)
+    except ConfigError as exc:
+        raise ConfigErrors([exc]) from None
     lines = key_lines(text)
     problems: list[ConfigError] = []
 

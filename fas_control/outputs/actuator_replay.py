@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 
 from fas_control.events import ControlEvent
+from fas_control.pipeline import feed_frame
 
 ACTUATE = "actuate"
 
@@ -52,12 +53,15 @@ def replay_to_actuators(take, pipeline, driver, realtime: bool = True, speed: fl
     items = schedule(take, rate, arm)
     wall0 = first = None
     count = 0
+    batch: list[ControlEvent] = []
     for item in items:
         if stop is not None and stop.is_set():
             break
         if isinstance(item, ControlEvent):
-            pipeline.feed(item)
+            batch.append(item)
             continue
+        feed_frame(pipeline, batch)  # the batches the live loop applied: the events before each record
+        batch = []
         t = item[1] if item[0] != "frame" else item[2]
         if realtime:
             if wall0 is None:

@@ -17,6 +17,14 @@ log = logging.getLogger("fas_control.outputs")
 RENDER_NICE = 5  # with actuators, pixels give way to servo commands when the CPU is short
 
 
+def output_failed(out, exc: BaseException, errors: dict) -> None:
+    """Report an output's first failure at once, naming its file; later ones only count."""
+    name = str(getattr(out, "path", None) or type(out).__name__)
+    if name not in errors:
+        errors[name] = f"{name}: {getattr(exc, 'strerror', None) or exc}"
+        log.error("%s: writing failed: %s; the take goes on without it", name, getattr(exc, "strerror", None) or exc)
+
+
 def _needs(sink) -> frozenset:
     return frozenset(getattr(sink, "needs", {IMAGE}))
 
@@ -28,8 +36,9 @@ class FrameDriver:
     latest wins (a frame the renderer had no time for is superseded) and a failing sink is logged."""
 
     def __init__(self, face, sinks=(), size=(512, 512), platform: str | None = None, stats=None,
-                 every_frame: bool = False, want_vertices: bool = False):
+                 every_frame: bool = False, want_vertices: bool = False, errors: dict | None = None):
         self.face, self.sinks, self.stats, self.every_frame = face, list(sinks), stats, every_frame
+        self.errors = {} if errors is None else errors  # output name -> its first failure (reported once)
         self.image_sinks = [s for s in self.sinks if IMAGE in _needs(s)]
         self.frame_sinks = [s for s in self.sinks if IMAGE not in _needs(s) and not hasattr(s, "actuate")]
         self.servo_sinks = [s for s in self.sinks if hasattr(s, "actuate")]
@@ -117,7 +126,7 @@ class FrameDriver:
         try:
             method(*args)
         except Exception as exc:  # an output failing never stops the face
-            log.warning("output %s failed: %s", type(sink).__name__, exc)
+            output_failed(sink, exc, self.errors)
 
     # --- state --------------------------------------------------------------------------------
     @property
@@ -145,8 +154,9 @@ class FrameDriver:
         for sink in self.sinks:
             try:
                 sink.close()
-            except BaseException as exc:
+            except Exception as exc:
                 failure = failure or exc
-                log.warning("closing %s failed: %s", type(sink).__name__, exc)
+                if not self.every_frame:
+                    output_failed(sink, exc, self.errors)
         if failure is not None and self.every_frame:
             raise failure
