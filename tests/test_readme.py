@@ -66,11 +66,20 @@ def test_every_readme_command_runs(tmp_path):
     nano.write_text(nano.read_text().replace('spec = "midi:nanoKONTROL2"',
                                              'spec = "sim:midi?transport=inproc&script=sweep"'))
     env = {**os.environ, "FAS_CONTROL_CONFIGS": str(tmp_path / "configs"), "PYTHONPATH": str(REPO)}
+    from sim.maestro_box import MaestroBox
+
+    maestro = MaestroBox()  # the README's Maestro at /dev/ttyACM0
     for command in readme_commands():
         argv = prepare(command, tmp_path)
-        proc = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240)
+        keys = None
+        if "--actuators" in argv:
+            argv += ["--actuator-output", f"head=maestro:{maestro.path}"]
+            keys = "+" * 5 + " " * 10 + "q" if "jog" in argv else ""  # a few steps, then quit
+        proc = subprocess.run(argv, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=240, input=keys)
         assert proc.returncode == 0, f"{command}\n{proc.stderr[-2000:]}"
         assert "Traceback" not in proc.stderr, command
+    maestro.close()
+    assert any(c.channel == 0 for c in maestro.targets()), "the README's actuator commands moved no servo"
     for produced in ("take.jsonl", "take.mp4", "frames", "smile.png", "smile.npz", "happy.png", "sheet.png",
                      "take-aus.csv", "take.mid", "pots.jsonl", "face.mp4"):
         assert (tmp_path / produced).exists(), produced
