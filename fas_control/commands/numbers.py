@@ -29,7 +29,7 @@ def ranged(kind, lo, hi, what: str, lo_open: bool = False):
 
 fps = ranged(float, 0, 1000, "a frame rate", lo_open=True)
 pixels = ranged(int, 8, 8192, "a size in pixels")
-port = ranged(int, 1, 65535, "a TCP port")
+port = ranged(int, 0, 65535, "a TCP port (0: any free one)")
 seconds = ranged(float, 0, None, "a time in seconds")
 speed = ranged(float, 0, 1000, "a speed factor", lo_open=True)
 resolution = ranged(int, 100, 4_000_000, "a vertex count")
