@@ -60,8 +60,12 @@ def run(args):
     session = LiveSession(pipeline, readers, fps=args.fps, outputs=outputs, record_path=args.record,
                           header=header, size=(args.size, args.size),
                           status_stream=None if args.quiet else sys.stderr)
+    from fas_control.live.watchdog import ShutdownWatchdog
+
+    watchdog = ShutdownWatchdog(session.stop_event)  # from the stop on, 5 s to shut down, then stacks + exit
     with stop_on_signals(session.stop_event):
         summary = session.run(duration_s=args.seconds)
+    watchdog.finished()
     failed = list(summary.stats.get("write_errors") or ())
     if args.summary:
         try:

@@ -306,6 +306,7 @@ class LiveSession:
                 if any(getattr(out, "closed", False) for out in self.outputs):  # a window was closed
                     break
         finally:
+            self.stop_event.set()  # the take is stopping (a shutdown watchdog starts its clock)
             for reader in self.readers.values():
                 reader.stop()
             try:
