@@ -82,8 +82,12 @@ def run(args):
                           lost_device_s=actuators[0].config.lost_device_s if actuators else None,
                           header=header, size=(args.size, args.size),
                           status_stream=None if args.quiet else sys.stderr)
+    from fas_control.live.watchdog import ShutdownWatchdog
+
+    watchdog = ShutdownWatchdog(session.stop_event)  # from the stop on, 5 s to shut down, then stacks + exit
     with stop_on_signals(session.stop_event):
         summary = session.run(duration_s=args.seconds)
+    watchdog.finished()
     failed = list(summary.stats.get("write_errors") or ())
     if args.summary:
         try:

@@ -323,6 +323,7 @@ class LiveSession:
                 if driver.closed:  # a window was closed
                     break
         finally:
+            self.stop_event.set()  # the take is stopping (a shutdown watchdog starts its clock)
             for reader in self.readers.values():
                 reader.stop()
             try:
