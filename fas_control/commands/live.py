@@ -84,7 +84,11 @@ def run(args):
                           status_stream=None if args.quiet else sys.stderr)
     from fas_control.live.watchdog import ShutdownWatchdog
 
-    watchdog = ShutdownWatchdog(session.stop_event)  # from the stop on, 5 s to shut down, then stacks + exit
+    from fas_control.live.loop import PARK_TIMEOUT_S
+    from fas_control.live.watchdog import SHUTDOWN_TIMEOUT_S
+
+    # from the stop on, 5 s to shut down (plus the time the actuators may take to get home), then stacks + exit
+    watchdog = ShutdownWatchdog(session.stop_event, SHUTDOWN_TIMEOUT_S + (PARK_TIMEOUT_S if actuators else 0.0))
     with stop_on_signals(session.stop_event):
         summary = session.run(duration_s=args.seconds)
     watchdog.finished()

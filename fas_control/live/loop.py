@@ -18,6 +18,7 @@ from .stats import LiveStats, status_line
 
 log = logging.getLogger("fas_control.live")
 ACTUATOR_SWITCH_INTERVAL_S = 0.0005
+PARK_TIMEOUT_S = 5.0  # at the end of a take, the actuators get this long to ease home
 
 
 @dataclass
@@ -190,7 +191,7 @@ class LiveSession:
         if len(self.servo_lateness_ns) < 100_000:
             self.servo_lateness_ns.append(time.monotonic_ns() - t)
 
-    def _park(self, timeout_s: float = 5.0) -> None:
+    def _park(self, timeout_s: float = PARK_TIMEOUT_S) -> None:
         """Send every actuator home at its limited speed and disarm, stepping until they are there."""
         if not self.actuators or self._driver is None:
             return
