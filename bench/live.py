@@ -234,6 +234,88 @@ def live_latency(resolution: int | None, size: int, seconds: float, render_ms: f
             "seconds": seconds}
 
 
+# --- continuous fader motion (issue 11 point 1; the actuators branch) ---------------------------
+def continuous_latency(resolution: int | None, size: int, seconds: float, rate_hz: float = 100.0) -> dict:
+    """A pot moving all the time (a new value every 1/rate_hz s, each one new): sample write -> the
+    first rendered frame that shows it (or a later sample), through the real reader, LiveSession and
+    frame driver at 60 fps; vs the fixed-grid floor measured in the same run (a frame period + the
+    frame's own deform + render as the loop did them: deadline -> rendered p50)."""
+    from fas_control.live import LiveSession
+    from fas_control.live.setup import device_specs, open_readers
+    from fas_control.pipeline import Pipeline
+    from sim.serial_box import SerialBox
+
+    box = SerialBox("text", "idle")
+    folder = Path(tempfile.mkdtemp(prefix="fas-bench-cont-"))
+    mapping = folder / "continuous.toml"
+    mapping.write_text(f'[devices]\nbox = {{ spec = "serial:{box.path}?protocol=text" }}\n\n'
+                       f'[[binding]]\ncontrol = "box.pot0"\ntarget = "AU12"\n')
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pipeline = Pipeline.build("default", mapping_path=mapping, resolution=resolution)
+    readers = open_readers(device_specs(pipeline.mapping, {}))
+    clock = FrameClock()
+    shown: dict[int, tuple[int, float]] = {}  # frame k -> (deadline, value it shows)
+
+    def tap(k, t_ns, vertices):
+        value = next(iter(pipeline.state.aus.values()), None)
+        if value is not None:
+            shown[k] = (t_ns, value)
+
+    session = LiveSession(pipeline, readers, fps=FPS, outputs=[clock], size=(size, size), frame_taps=[tap])
+    result: dict = {}
+    runner = threading.Thread(target=lambda: result.update(summary=session.run()), name="live", daemon=True)
+    runner.start()
+    deadline = time.monotonic() + 60
+    while (readers["box"].status().state != "connected" or not clock.done) and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.5)
+    sent: list[tuple[int, int]] = []  # (write ns, raw)
+    start = time.monotonic_ns()
+    j = 0
+    while time.monotonic_ns() - start < seconds * 1e9:
+        raw = 1 + j % 1022  # a slow saw: every sample a new value
+        sent.append((time.monotonic_ns(), raw))
+        box.write(box.encode([raw, 0, 0, 0, 0, 0]))
+        j += 1
+        time.sleep(max(0.0, (start + j * 1e9 / rate_hz - time.monotonic_ns()) / 1e9))
+    time.sleep(0.3)
+    session.stop_event.set()
+    runner.join(30)
+    box.close()
+    shutil.rmtree(folder, ignore_errors=True)
+    by_raw = {}
+    for k in sorted(shown):
+        t_deadline, value = shown[k]
+        raw = int(round(value * 1023))
+        if k in clock.done:
+            by_raw.setdefault(raw, []).append((k, clock.done[k], t_deadline))
+    total, render = [], []
+    done_ks = sorted(clock.done)
+    for n, (t_write, raw) in enumerate(sent):
+        later = [x for r in range(raw, min(raw + 60, 1023)) for x in by_raw.get(r, []) if x[1] >= t_write]
+        if not later or raw > 960:  # a wrap of the saw: skip
+            continue
+        k, t_done, t_deadline = min(later, key=lambda x: x[1])
+        total.append(t_done - t_write)
+        render.append(t_done - t_deadline)
+    ms = lambda a, q: float(np.percentile(a, q) / 1e6) if len(a) else float("nan")  # noqa: E731
+    return {"p50": ms(total, 50), "p99": ms(total, 99), "render_p50": ms(render, 50), "render_p99": ms(render, 99),
+            "measured": len(total), "samples": len(sent), "fps": result.get("summary").stats["fps"]
+            if result.get("summary") else float("nan"), "vertices": len(pipeline.face.vertices)}
+
+
+def print_continuous(c: dict) -> None:
+    period_ms = 1e3 / FPS
+    floor = period_ms + c["render_p50"]
+    print(f"continuous fader motion, {c['vertices']} vertices at 512x512, 60 fps ({c['measured']}/{c['samples']} "
+          f"samples measured, {c['fps']:.1f} fps):")
+    table([("input->rendered p50 ms, continuous motion (vs period + render p50)", c["p50"], floor, "-", None),
+           ("input->rendered p99 ms, continuous motion (vs period + render p50)", c["p99"], floor, "< 21.70",
+            c["p99"] < 21.7)])
+    print(f"  deadline->rendered p50 {c['render_p50']:.2f} p99 {c['render_p99']:.2f} ms")
+
+
 # --- memory: bench/render_leak.py's leak check ----------------------------------------------------
 class _Tee(io.TextIOBase):
     def __init__(self, *streams):
@@ -292,7 +374,12 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=None, help="latency run per resolution (default 15, quick 3)")
     parser.add_argument("--render-frames", type=int, default=None, help="timed frames per render figure (default 30)")
     parser.add_argument("--gl", default=None, help="egl or osmesa (default: auto)")
+    parser.add_argument("--continuous-only", action="store_true", help="only the continuous-motion latency figure")
     args = parser.parse_args(argv)
+    if args.continuous_only:
+        choose_platform(args.gl)
+        print_continuous(continuous_latency(None, 512, args.seconds or (3.0 if args.quick else 10.0)))
+        return 0
     frames = args.frames if args.frames is not None else (400 if args.quick else 10_000)
     if frames <= 200:
         parser.error("--frames must be above 200 (the leak check's baseline is taken at frame 200)")
@@ -321,6 +408,9 @@ def main(argv=None) -> int:
     for part in parts:
         print(f"live loop, {part['vertices']} vertices, 512x512 at {FPS:g} fps, {seconds:g} s of steps:", flush=True)
         lives.append(live_latency(part["resolution"], 512, seconds, part["render"]))
+
+    print("continuous fader motion at the default resolution:", flush=True)
+    continuous = continuous_latency(None, 512, seconds)
 
     mem_resolution = args.memory_resolution or args.live_resolution
     print(f"memory over {frames} frames (bench/render_leak.py leak check):", flush=True)
@@ -362,6 +452,8 @@ def main(argv=None) -> int:
     rows.append((f"memory: RSS growth MiB over {mem['frames']} frames (vs RSS at 200)", mem["growth"], mem["base"],
                  "< 16, GL flat", mem["ok"]))
     table(rows)
+    print()
+    print_continuous(continuous)
     print()
     print(f"transport floor (pty os.write -> os.read): p50 {floor_p50:.3f} ms, p99 {floor_p99:.3f} ms")
     for live in lives:

@@ -226,3 +226,30 @@ def test_landmark_source_follows_the_deformed_mesh():
     right = bank.names.index("lip_corner_right")
     assert bank.position[left] > 1700 and bank.position[right] < 1300  # the right one is mounted inverted
     assert bank.position[bank.names.index("jaw")] == 1100  # the jaw did not move
+
+
+def test_a_take_without_actuator_records_replays_on_the_steady_grid_the_same_every_time(tmp_path):
+    import warnings
+
+    from fas_control.events import ControlEvent
+    from fas_control.logs.format import make_header
+    from fas_control.logs.reader import Take
+    from fas_control.outputs.actuator_replay import replay_to_actuators
+    from fas_control.outputs.driver import FrameDriver
+    from fas_control.pipeline import Pipeline
+
+    mapping = write(tmp_path, '[devices]\nbox = { spec = "sim:hid" }\n[[binding]]\ncontrol = "box.x"\ntarget = "AU26"\n',
+                    "map.toml")
+    events = [ControlEvent(10**9 + i * 7_000_000, "box", "x", i, (i % 50) / 50) for i in range(200)]
+    take = Take(make_header(start_ns=10**9, fps=60.0), events, [{"type": "end", "t_ns": 10**9 + 1_500_000_000}], [])
+    streams = []
+    for _ in range(2):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            pipeline = Pipeline.build("default", mapping_path=mapping, resolution=300)
+        bank, sent = bank_for(tmp_path)
+        n = replay_to_actuators(take, pipeline, FrameDriver(pipeline.face, [bank]), realtime=False, arm=True)
+        assert n == 76  # 1.5 s at 50 Hz, both ends
+        streams.append(sent.frames)
+    assert streams[0] == streams[1]
+    assert max(v for _, (v,) in streams[0]) > 4800  # the jaw followed AU26
