@@ -10,6 +10,7 @@ import numpy as np
 
 from .errors import FasError
 from .events import ControlEvent
+from .logs.take import FrameMark
 from .paths import config_path
 from .state import FaceState
 
@@ -181,35 +182,43 @@ def frame_time(start_ns: int, k: int, fps: float) -> int:
 
 def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start_ns: int,
            end_ns: int | None = None, first_ns: int | None = None,
-           sample=None) -> Iterator[tuple[int, int, np.ndarray]]:
+           sample=None, reorder_ns: int = 1_000_000_000) -> Iterator[tuple[int, int, np.ndarray]]:
     """Yield (k, t_ns, sample(pipeline)), vertices by default: frame k, at frame_time(start_ns, k, fps),
     includes exactly the events with t_ns <= its deadline. Frames run until the first one at or past
-    end_ns (default: the last event); frames before first_ns take their events but are not yielded."""
-    ordered = sorted(events, key=lambda e: e.t_ns)  # stable: equal times keep arrival order
+    end_ns (default: the last event); frames before first_ns take their events but are not yielded.
+    `events` is read as a stream: in time order to within reorder_ns (a log's order); equal times
+    keep their order. Memory holds reorder_ns of events, not the take."""
+    import heapq
+
     if end_ns is None:
-        end_ns = ordered[-1].t_ns if ordered else start_ns
-    i, k = 0, 0
+        events = sorted(events, key=lambda e: e.t_ns)  # stable: equal times keep arrival order
+        end_ns = events[-1].t_ns if events else start_ns
+    source = iter(events)
+    waiting: list = []  # (t_ns, arrival, event)
+    arrival = 0
+    newest = None
+    exhausted = False
+    k = 0
     while True:
         t = frame_time(start_ns, k, fps)
-        j = i
-        while j < len(ordered) and ordered[j].t_ns <= t:
-            j += 1
-        feed_frame(pipeline, ordered[i:j])
-        i = j
+        while not exhausted and (newest is None or newest <= t + reorder_ns):
+            event = next(source, None)
+            if event is None:
+                exhausted = True
+                break
+            heapq.heappush(waiting, (event.t_ns, arrival, event))
+            arrival += 1
+            newest = event.t_ns if newest is None else max(newest, event.t_ns)
+        batch = []
+        while waiting and waiting[0][0] <= t:
+            batch.append(heapq.heappop(waiting)[2])
+        feed_frame(pipeline, batch)
         pipeline.tick(t)
         if first_ns is None or t >= first_ns:
             yield k, t, pipeline.vertices() if sample is None else sample(pipeline)
         if t >= end_ns:
             return
         k += 1
-
-
-@dataclass(frozen=True)
-class FrameMark:
-    """A frame the live loop computed: its index and deadline (logged between the events)."""
-
-    k: int
-    t_ns: int
 
 
 def frames_from_marks(items: Iterable[ControlEvent | FrameMark], pipeline: Pipeline,

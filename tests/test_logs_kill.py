@@ -69,7 +69,7 @@ def test_killed_take_with_a_torn_last_record_replays(tmp_path):
     events, origin, first_ns, end_ns = replay_window(take, 30.0)
     last_logged = max([take.events[-1].t_ns] + [r["t_ns"] for r in take.records])
     assert end_ns == last_logged and origin == take.start_ns  # no end record: the take ends at its last record
-    assert events == take.events
+    assert list(events) == take.events  # replay_window streams the events
 
 
 def test_killed_take_replays_through_the_command(tmp_path, waters_dir, capsys):

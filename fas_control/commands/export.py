@@ -29,8 +29,17 @@ def run(args):
         raise FasError("export: say what to write: --openface CSV, --midi MID and/or --log JSONL")
     take = read_source(args.source, device=args.device)
     say = (lambda *a: None) if args.quiet else (lambda msg: print(f"export: {msg}", file=sys.stderr))
+    told = len(take.problems)
     for line in take.problems:
         say(line)
+    try:
+        return _export(args, take, say)
+    finally:  # a streamed take finds its bad records as it goes
+        for line in take.problems[told:]:
+            say(line)
+
+
+def _export(args, take, say) -> int:
     if args.log:
         from fas_control.logs import write_take
 

@@ -54,9 +54,15 @@ def _load(args):
 
 def run(args):
     take, pipeline, fps = _load(args)
-    if args.out:
-        return render_offline(take, pipeline, fps, args)
-    return replay_realtime(take, pipeline, fps, args)
+    told = len(take.problems)
+    try:
+        if args.out:
+            return render_offline(take, pipeline, fps, args)
+        return replay_realtime(take, pipeline, fps, args)
+    finally:  # a streamed take finds its bad records as it goes
+        if not args.quiet:
+            for line in take.problems[told:]:
+                print(f"replay: {line}", file=sys.stderr)
 
 
 def render_offline(take, pipeline, fps, args) -> int:

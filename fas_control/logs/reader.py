@@ -1,66 +1,19 @@
-"""read_take: a take log back as a header, the control events, the other records and any problems."""
+"""read_take / open_take: a take log back as a header, the control events, the other records and any
+problems; every value range-checked, a bad record skipped and counted."""
 from __future__ import annotations
 
 import json
 import zlib
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
-from .format import (END, EVENT, FRAME, HEADER, check_fps, check_header, check_time, event_from_record,
+from .format import (EVENT, FRAME, HEADER, check_fps, check_header, check_time, event_from_record,
                      header_problems)
+from .take import Take
 
 START = "start"
-
-
-@dataclass
-class Take:
-    """A recorded (or imported) take: `events` in file order, `records` the non-event records
-    (start, frame, action, end and unknown types, as dicts), `problems` one line each
-    (file:line: what), `stream` events and records interleaved in file order (when read from a file)."""
-
-    header: dict
-    events: list[ControlEvent]
-    records: list[dict] = field(default_factory=list)
-    problems: list[str] = field(default_factory=list)
-    path: Path | None = None
-    stream: list | None = None
-
-    def frame_marks(self) -> list:
-        """The live loop's frame records as fas_control.pipeline.FrameMark, in file order."""
-        from fas_control.pipeline import FrameMark
-
-        return [FrameMark(int(r["k"]), int(r["t_ns"])) for r in self.records
-                if r.get("type") == FRAME and isinstance(r.get("k"), int) and isinstance(r.get("t_ns"), int)]
-
-    def marked_items(self) -> list:
-        """Events and FrameMarks in the order the live loop logged them (for frames_from_marks)."""
-        from fas_control.pipeline import FrameMark
-
-        items = []
-        for item in self.stream if self.stream is not None else self.events:
-            if isinstance(item, ControlEvent):
-                items.append(item)
-            elif item.get("type") == FRAME and isinstance(item.get("k"), int) and isinstance(item.get("t_ns"), int):
-                items.append(FrameMark(item["k"], item["t_ns"]))
-        return items
-
-    @property
-    def start_ns(self) -> int:
-        return int(self.header["start_ns"])
-
-    @property
-    def end_ns(self) -> int:
-        """The end of the take: its end record, else its last event or record."""
-        ends = [r["t_ns"] for r in self.records if r.get("type") == END and isinstance(r.get("t_ns"), int)]
-        times = [e.t_ns for e in self.events] + [r["t_ns"] for r in self.records if isinstance(r.get("t_ns"), int)]
-        return max(ends) if ends else max(times, default=self.start_ns)
-
-    @property
-    def duration_s(self) -> float:
-        return (self.end_ns - self.start_ns) / 1e9
 
 
 CHUNK = 1 << 20  # bytes read at a time
@@ -101,38 +54,48 @@ def iter_lines(path: Path, problems: list[str]):
             yield rest
 
 
-def read_take(path) -> Take:
-    """Read a take log (.jsonl or .jsonl.gz). A truncated last record or corrupted line is skipped
-    and listed in `problems`; unknown record types and fields are kept/ignored; a newer major
-    format version raises FasError."""
+def read_header(path, problems: list[str]):
+    """(header, lines): the checked header of a take log and an iterator over its remaining lines."""
     path = Path(path)
-    problems: list[str] = []
     try:
         lines = iter_lines(path, problems)
         first = next(lines, b"")
     except FileNotFoundError:
         raise FasError(f"{path}: no such take log") from None
+    except IsADirectoryError:
+        raise FasError(f"{path}: is a folder, not a take log") from None
     if not first.strip():
         raise FasError(f"{path}: empty file, not a take log")
     try:
+        if len(first) > MAX_HEADER:
+            raise ValueError("header too long")
         header = json.loads(first)
     except (ValueError, UnicodeDecodeError, RecursionError):
         raise FasError(f"{path}:1: the header line is not JSON; not a take log (or its start is damaged)") from None
     check_header(header, str(path))
     problems.extend(header_problems(header, str(path)))
-    start_ns = header["start_ns"]
-    events: list[ControlEvent] = []
-    records: list[dict] = []
-    stream: list = []
-    skipped: list[str] = []  # one line per skipped record, the first MAX_PROBLEMS of them
-    skipped_count = 0
+    return header, lines
 
-    def bad(line: str) -> None:
-        nonlocal skipped_count
-        skipped_count += 1
-        if skipped_count <= MAX_PROBLEMS:
-            skipped.append(line)
 
+class Problems:
+    """Skipped-record lines: the first MAX_PROBLEMS kept, the rest counted in one closing line."""
+
+    def __init__(self, path):
+        self.path, self.lines, self.count = path, [], 0
+
+    def __call__(self, line: str) -> None:
+        self.count += 1
+        if self.count <= MAX_PROBLEMS:
+            self.lines.append(line)
+
+    def summary(self) -> list[str]:
+        more = self.count - MAX_PROBLEMS
+        return self.lines + ([f"{self.path}: ... and {more} more records skipped"] if more > 0 else [])
+
+
+def parse_items(lines, path, start_ns: int, bad):
+    """ControlEvents and record dicts (start, frame, action, end, unknown types) in file order from
+    a take's lines after the header; a record that fails its checks is skipped and passed to `bad`."""
     for number, line in enumerate(lines, start=2):
         if not line.strip():
             continue
@@ -148,19 +111,16 @@ def read_take(path) -> Take:
         except (ValueError, UnicodeDecodeError) as exc:
             if not line.endswith(b"\n"):  # only the last line can lack its newline
                 bad(f"{path}:{number}: truncated last record ({len(line)} bytes, no newline) skipped; "
-                                f"the take ends at the record before it")
+                    f"the take ends at the record before it")
             else:
                 bad(f"{path}:{number}: corrupted record skipped ({_short(exc)})")
             continue
         kind = rec.get("type")
         if kind == EVENT:
             try:
-                event = event_from_record(rec, start_ns)
+                yield event_from_record(rec, start_ns)
             except (KeyError, TypeError, ValueError) as exc:
                 bad(f"{path}:{number}: event record skipped: {_short(exc)}")
-                continue
-            events.append(event)
-            stream.append(event)
         elif kind == HEADER:
             bad(f"{path}:{number}: a second header record ignored")
         else:
@@ -169,14 +129,32 @@ def read_take(path) -> Take:
             except (TypeError, ValueError) as exc:
                 bad(f"{path}:{number}: {str(kind)[:20]} record skipped: {_short(exc)}")
                 continue
-            records.append(rec)  # start, frame, action, end, or a type from a newer minor version
-            stream.append(rec)
-    if skipped_count > MAX_PROBLEMS:
-        skipped.append(f"{path}: ... and {skipped_count - MAX_PROBLEMS} more records skipped")
-    return Take(header, events, records, skipped + problems, path, stream)
+            yield rec
+
+
+def read_take(path) -> Take:
+    """Read a whole take log (.jsonl or .jsonl.gz) into memory (open_take streams it instead).
+    A truncated last record or corrupted line is skipped and listed in `problems`; unknown record
+    types and fields are kept/ignored; a newer major format version raises FasError."""
+    path = Path(path)
+    problems: list[str] = []
+    header, lines = read_header(path, problems)
+    bad = Problems(path)
+    stream = list(parse_items(lines, path, header["start_ns"], bad))
+    events = [item for item in stream if isinstance(item, ControlEvent)]
+    records = [item for item in stream if not isinstance(item, ControlEvent)]
+    return Take(header, events, records, bad.summary() + problems, path, stream)
+
+
+def open_take(path) -> "TakeFile":
+    """A take log opened for streaming: the header now, the records as they are read (TakeFile)."""
+    from .take import TakeFile
+
+    return TakeFile(Path(path))
 
 
 MAX_LINE = 1 << 20  # bytes in one record: a mapping text rides in the header, never in a record
+MAX_HEADER = 64 << 20  # bytes in the header line (it embeds the mapping, AU library, rig and emotions)
 MAX_PROBLEMS = 50  # problem lines kept; the rest are counted in one line
 
 
@@ -197,8 +175,9 @@ def _short(exc: BaseException) -> str:
     return text.splitlines()[0][:120]
 
 
-def read_source(path, **options) -> Take:
-    """Any replay source by its extension: a take log, an OpenFace CSV (.csv) or a MIDI file (.mid)."""
+def read_source(path, **options):
+    """Any replay source by its extension: a take log (streamed, a TakeFile), an OpenFace CSV (.csv)
+    or a MIDI file (.mid) (read whole, a Take)."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".csv":
@@ -207,4 +186,4 @@ def read_source(path, **options) -> Take:
     if suffix in (".mid", ".midi", ".smf"):
         from .midifile import read_midi_file
         return read_midi_file(path, **{k: v for k, v in options.items() if k in ("device",)})
-    return read_take(path)
+    return open_take(path)

@@ -13,8 +13,7 @@ import numpy as np
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
-from .format import FRAME
-from .reader import Take
+from .take import FrameMark, Take
 
 NS_PER_S = 1_000_000_000
 _AU_CONTROL = re.compile(r"([LR]?)AU(\d+)\Z")
@@ -160,11 +159,10 @@ def _au_stream_pipeline(take: Take, face_spec: str, options: dict, notes: list[s
 def frame_origin(take: Take, fps: float) -> int:
     """Frame 0's time: the live loop's `start` record when the take was recorded at this fps
     (so replayed frames fall on the live frame deadlines), else the header's start_ns."""
-    for rec in take.records:
-        if rec.get("type") == "start" and isinstance(rec.get("t_ns"), int):
-            if rec.get("fps") in (None, fps) and take.header.get("fps") in (None, fps):
-                return rec["t_ns"]
-            break
+    rec = take.start_record()
+    if rec is not None and isinstance(rec.get("t_ns"), int):
+        if rec.get("fps") in (None, fps) and take.header.get("fps") in (None, fps):
+            return rec["t_ns"]
     return take.start_ns
 
 
@@ -191,23 +189,21 @@ def replay_window(take: Take, fps: float, from_s=None, to_s=None, speed=1.0):
         raise FasError(f"--from {from_s}: the take is only {(end - origin) / 1e9:.3f} s long")
     if first_ns is not None and end_ns < first_ns:
         raise FasError(f"--to {to_s} is before --from {from_s}")
+    events = take.iter_events(end_ns if to_s is not None else None)  # a stream: --to stops reading there
     if speed != 1:
-        events = [ControlEvent(_scale(e.t_ns, origin, speed), e.device, e.control, e.raw, e.value, e.kind)
-                  for e in take.events]
+        events = (ControlEvent(_scale(e.t_ns, origin, speed), e.device, e.control, e.raw, e.value, e.kind)
+                  for e in events)
         first_ns = None if first_ns is None else _scale(first_ns, origin, speed)
         end_ns = _scale(end_ns, origin, speed)
-    else:
-        events = list(take.events)
     if to_s is not None:
-        events = [e for e in events if e.t_ns <= end_ns]
+        events = (e for e in events if e.t_ns <= end_ns)
     return events, origin, first_ns, end_ns
 
 
 def uses_frame_marks(take: Take, fps: float, speed=1.0) -> bool:
     """True when a replay can show the live loop's own frames: the take has frame marks, was
     recorded at this fps, and plays at speed 1."""
-    return (speed_fraction(speed) == 1 and take.header.get("fps") == fps
-            and any(r.get("type") == FRAME for r in take.records))
+    return speed_fraction(speed) == 1 and take.header.get("fps") == fps and take.has_frame_marks()
 
 
 def replay_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed=1.0, exact: bool | None = None
@@ -231,7 +227,7 @@ def _marked_frames(take: Take, pipeline, fps: float, origin: int, first_ns, end_
     before; when an onset started a frame early (docs/live.md) the grid keeps the take's timing."""
     from fas_control.pipeline import FrameMark, frame_time, frames_from_marks
 
-    items = [it for it in take.marked_items() if not (isinstance(it, FrameMark) and it.t_ns > end_ns)]
+    items = (it for it in take.marked_items(end_ns) if not (isinstance(it, FrameMark) and it.t_ns > end_ns))
     j, current = None, None
     for _, t, vertices in frames_from_marks(items, pipeline, first_ns):
         if j is None:
@@ -255,8 +251,14 @@ def frame_count(take: Take, fps: float, from_s=None, to_s=None, speed=1.0, exact
 
     _, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
     if exact if exact is not None else uses_frame_marks(take, fps, speed):
-        ts = [m.t_ns for m in take.frame_marks() if (first_ns is None or m.t_ns >= first_ns) and m.t_ns <= end_ns]
-        return _slot(origin, ts[-1], fps, frame_time) - _slot(origin, ts[0], fps, frame_time) + 1 if ts else 0
+        first = last = None  # the first and last frame mark in the window, streamed
+        for m in take.marked_items(end_ns):
+            if isinstance(m, FrameMark) and (first_ns is None or m.t_ns >= first_ns) and m.t_ns <= end_ns:
+                first = m.t_ns if first is None else first
+                last = m.t_ns
+        if first is None:
+            return 0
+        return _slot(origin, last, fps, frame_time) - _slot(origin, first, fps, frame_time) + 1
     k_end = _first_k_at(origin, end_ns, fps, frame_time)
     k_first = 0 if first_ns is None else _first_k_at(origin, first_ns, fps, frame_time)
     return max(0, k_end - k_first + 1)
