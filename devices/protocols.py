@@ -61,6 +61,9 @@ class BadInputLog:
         LOG.warning("%s: %s: %s%s", self.device, kind, detail, f" (+{more} more since last report)" if more else "")
 
 
+MAX_CONTROLS = 4096  # distinct control names a parser remembers the last value of
+
+
 class _Parser:
     """Shared bits: the device alias, per-control last raw values (events on change), counters."""
 
@@ -83,6 +86,8 @@ class _Parser:
     def _event(self, t_ns: int, control: str, raw, out: list) -> None:
         if self._last.get(control) == raw:
             return
+        if len(self._last) >= MAX_CONTROLS and control not in self._last:
+            self._last.clear()  # a box inventing names cannot grow memory (a repeat may pass once more)
         self._last[control] = raw
         norm = self._bipolar_norm if control in self._bipolar else self._unipolar
         out.append(ControlEvent(t_ns, self.device, control, raw, norm(raw), ABS))
@@ -163,6 +168,9 @@ class TextLineParser(_Parser):
             samples = list(zip(self.header, tokens))
         values = []
         for name, token in samples:
+            if "_" in token:  # int() and float() would read 1_000 as 1000; a device never sends that
+                self._bad("bad_line", f"{name}: not a number: {token[:20]!r}")
+                return
             try:
                 raw = int(token)
             except ValueError:

@@ -160,3 +160,31 @@ def test_the_live_loop_runs_on_through_nan_input_and_pipeline_errors(tmp_path):
     assert summary.seconds >= 0.95 and summary.stats["frames_computed"] >= 30
     assert summary.stats["pipeline_errors"] >= 1
     assert all(np.isfinite(v).all() for v in faces)
+
+
+def test_a_text_value_with_underscores_is_not_a_number():
+    from devices.protocols import TextLineParser
+
+    parser = TextLineParser("box")
+    assert parser.feed(b"pot0=1_000\n", 0) == [] and parser.counters["bad_line"] == 1
+    assert [e.raw for e in parser.feed(b"pot0=1000\n", 1)] == [1000]
+
+
+def test_a_box_inventing_control_names_does_not_grow_memory():
+    import tracemalloc
+
+    from devices.protocols import TextLineParser
+    from fas_control.events_buffer import EventBuffer
+
+    parser = TextLineParser("box", hi=10)
+    engine = MappingEngine(parse_mapping(GOOD, "m.toml"))
+    buffer = EventBuffer()
+    tracemalloc.start()
+    for chunk in range(100):
+        for event in parser.feed("".join(f"name{chunk * 2000 + i}=5\n" for i in range(2000)).encode(), chunk):
+            buffer.put(event)
+        for event in buffer.take(chunk):
+            engine.handle(event)
+    current, _ = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    assert current < 3_000_000, current  # 200k names: about 20 MB if every name were kept
