@@ -188,3 +188,20 @@ def test_a_box_inventing_control_names_does_not_grow_memory():
     current, _ = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert current < 3_000_000, current  # 200k names: about 20 MB if every name were kept
+
+
+def test_a_killed_au_save_leaves_no_stale_temporary_files(tmp_path):
+    import os
+    import shutil
+
+    from fas_control.facs.library import load_library, save_library
+    from fas_control.paths import config_path
+
+    path = tmp_path / "default.toml"
+    shutil.copy(config_path("au", "default.toml"), path)
+    stale = tmp_path / ".default.toml.abc123.tmp"  # what a save killed mid-write leaves
+    stale.write_text("half")
+    os.utime(stale, (0, 0))
+    save_library(load_library(path), path)
+    assert not stale.exists()
+    assert not list(tmp_path.glob(".default.toml.*"))

@@ -266,6 +266,7 @@ def save_library(library: AULibrary, path=None, muscle_names: Iterable[str] | No
         text = dumps_library(library)  # the in-place edit did not round-trip: write fresh text
     folder = path.parent if str(path.parent) else Path(".")
     folder.mkdir(parents=True, exist_ok=True)
+    remove_stale_temporaries(folder, path.name)
     fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
     try:
         with os.fdopen(fd, "wb") as fh:
@@ -304,3 +305,18 @@ def library_with(library: AULibrary, entries: Mapping[int, AUEntry | None]) -> A
         else:
             aus[number] = entry
     return AULibrary(library.rig, dict(sorted(aus.items())), library.path, library.description)
+
+
+def remove_stale_temporaries(folder: Path, name: str, older_than_s: float = 60.0) -> None:
+    """Remove the `.NAME.*.tmp` / `.baktmp` files a killed save left behind (a save in progress is
+    younger than older_than_s and is kept)."""
+    import time
+
+    now = time.time()
+    for pattern in (f".{name}.*.tmp", f".{name}.*.baktmp"):
+        for stale in folder.glob(pattern):
+            try:
+                if now - stale.stat().st_mtime > older_than_s:
+                    stale.unlink()
+            except OSError:
+                pass
