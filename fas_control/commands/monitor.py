@@ -11,14 +11,13 @@ import time
 from urllib.parse import quote
 
 from devices import open_device
-from fas_control.commands import numbers
 from fas_control.errors import FasError
 
 
 def add_arguments(parser) -> None:
     parser.add_argument("spec", help="device spec, e.g. serial:/dev/ttyACM0?protocol=text, hid:16c0:27d9, sim:hid")
     parser.add_argument("--profile", help="device profile: show friendly control names")
-    parser.add_argument("--seconds", type=numbers.seconds, help="stop after this many seconds (default: until Ctrl-C)")
+    parser.add_argument("--seconds", type=float, help="stop after this many seconds (default: until Ctrl-C)")
     parser.add_argument("--alias", default="dev", help="device name shown in each line (default: dev)")
 
 
