@@ -11,37 +11,48 @@ from fas_control.pipeline import feed_frame
 ACTUATE = "actuate"
 
 
+def _is_actuate(item) -> bool:
+    return (isinstance(item, dict) and item.get("type") == ACTUATE and isinstance(item.get("t_ns"), int)
+            and item.get("op") in ("step", "arm", "disarm", "estop"))
+
+
 def has_actuate_records(take) -> bool:
-    return any(r.get("type") == ACTUATE for r in take.records)
+    return any(_is_actuate(item) for item in take.iter_items())
 
 
-def schedule(take, rate_hz: float, arm: bool = False) -> list:
-    """The take as ControlEvents, ("frame", k, t) and ("actuate", t, op) items in the order to apply them."""
-    items = []
-    if has_actuate_records(take) and take.stream is not None:
-        for item in take.stream:
+def schedule(take, rate_hz: float, arm: bool = False):
+    """The take as ControlEvents, ("frame", k, t) and ("actuate", t, op) items in the order to apply
+    them (streamed: a long take is never held in memory)."""
+    if has_actuate_records(take):
+        for item in take.iter_items():
             if isinstance(item, ControlEvent):
-                items.append(item)
-            elif item.get("type") == "frame" and isinstance(item.get("t_ns"), int) and isinstance(item.get("k"), int):
-                items.append(("frame", item["k"], item["t_ns"]))
-            elif item.get("type") == ACTUATE and isinstance(item.get("t_ns"), int) and item.get("op") in (
-                    "step", "arm", "disarm", "estop"):
-                items.append((ACTUATE, item["t_ns"], item["op"]))
-        return items
-    events = sorted(take.events, key=lambda e: e.t_ns)
+                yield item
+            elif isinstance(item, dict) and item.get("type") == "frame" and isinstance(item.get("t_ns"), int) \
+                    and isinstance(item.get("k"), int):
+                yield ("frame", item["k"], item["t_ns"])
+            elif _is_actuate(item):
+                yield (ACTUATE, item["t_ns"], item["op"])
+        return
     start = take.start_ns
-    end = max([take.end_ns] + [e.t_ns for e in events])
+    end = take.end_ns
     period = 1e9 / rate_hz
-    i, j = 0, 0
+    pending = None
+    events = iter(take.iter_events())
+    j = 0
     while True:
         t = start + int(round(j * period))
-        while i < len(events) and events[i].t_ns <= t:
-            items.append(events[i])
-            i += 1
-        items.append(("tick", t))
-        items.append((ACTUATE, t, "arm" if arm and j == 0 else "step"))
-        if t >= end:
-            return items
+        while True:
+            if pending is None:
+                pending = next(events, None)
+            if pending is None or pending.t_ns > t:
+                break
+            yield pending
+            end = max(end, pending.t_ns)
+            pending = None
+        yield ("tick", t)
+        yield (ACTUATE, t, "arm" if arm and j == 0 else "step")
+        if t >= end and pending is None:
+            return
         j += 1
 
 
