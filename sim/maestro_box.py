@@ -4,7 +4,7 @@ and Get Errors, and simulates each servo moving toward its target under its spee
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 from .pty_device import PtyDevice
 

@@ -17,7 +17,6 @@ from fas_control.outputs import Frame, open_output
 from fas_control.outputs.actuator_config import load_actuators
 from fas_control.outputs.actuators import ActuatorBank
 from fas_control.outputs.driver import FrameDriver
-from fas_control.paths import config_path
 from fas_control.pipeline import Pipeline
 from fas_control.state import FaceState
 
