@@ -144,14 +144,21 @@ def encode_events(events) -> tuple[bytes, int]:
     four times faster; returns (bytes, events that could not be encoded and were left out)."""
     lines = []
     bad = 0
+    quoted, isfinite = _QUOTED, math.isfinite
     for e in events:
         try:
-            if type(e.t_ns) is not int or type(e.device) is not str or type(e.control) is not str \
-                    or type(e.kind) is not str:
+            raw, value = e.raw, e.value
+            names = (quoted.get(e.device), quoted.get(e.control), quoted.get(e.kind))
+            if None in names:
+                if type(e.device) is not str or type(e.control) is not str or type(e.kind) is not str:
+                    raise ValueError("not a plain event")
+                names = (_quoted(e.device), _quoted(e.control), _quoted(e.kind))
+            if type(e.t_ns) is not int:
                 raise ValueError("not a plain event")
-            lines.append(f'{{"type":"event","t_ns":{e.t_ns},"device":{_quoted(e.device)},'
-                         f'"control":{_quoted(e.control)},"raw":{_number(e.raw)},"value":{_number(e.value)},'
-                         f'"kind":{_quoted(e.kind)}}}\n')
+            raw_text = str(raw) if type(raw) is int else _number(raw)
+            value_text = repr(value) if type(value) is float and isfinite(value) else _number(value)
+            lines.append(f'{{"type":"event","t_ns":{e.t_ns},"device":{names[0]},"control":{names[1]},'
+                         f'"raw":{raw_text},"value":{value_text},"kind":{names[2]}}}\n')
         except ValueError:
             try:
                 lines.append(encode(event_record(e)).decode("utf-8"))

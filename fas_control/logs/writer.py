@@ -58,8 +58,9 @@ class TakeWriter:
         self._queue.put(event)
 
     def write_many(self, events: list[ControlEvent]) -> None:
-        """Queue a batch of control events (one frame's) for the log; never blocks."""
-        self._queue.put(list(events))
+        """Queue a batch of control events (one frame's) for the log; never blocks. The list is
+        handed over: the caller must not change it afterwards."""
+        self._queue.put(events if type(events) is list else list(events))  # the caller hands it over
 
     def write_record(self, type: str, **fields) -> None:
         """Queue another record, e.g. write_record("frame", k=k, t_ns=deadline)."""
