@@ -163,3 +163,64 @@ def test_a_stalled_loop_drops_and_counts_instead_of_growing(tmp_path):
     take = read_take(tmp_path / "stall.jsonl")
     assert len(take.events) + summary.stats["input_dropped"] == 50_000
     assert any(r.get("type") == "input_dropped" and r["devices"]["box"] > 0 for r in take.records)
+
+
+FLOOD_CHILD = r"""
+import sys, threading, time, warnings
+warnings.simplefilter("ignore")
+from devices.base import DeviceStatus
+from fas_control.events import ControlEvent
+from fas_control.live import LiveSession
+from fas_control.pipeline import Pipeline
+
+class Box:
+    alias, spec = "box", "flood:50k"
+    def start(self, emit):
+        def run():
+            i, t0 = 0, time.monotonic()
+            while True:  # 50k events/s, 50 per millisecond
+                due = int((time.monotonic() - t0) * 50_000)
+                while i < due:
+                    emit(ControlEvent(time.monotonic_ns(), "box", ("pot0", "pot1")[i % 2], i, (i % 1000) / 1000))
+                    i += 1
+                time.sleep(0.001)
+        threading.Thread(target=run, daemon=True).start()
+    def stop(self): pass
+    def status(self): return DeviceStatus("box", self.spec, "connected", 0)
+
+pipeline = Pipeline.build("default", mapping_path=sys.argv[2], resolution=1000)
+session = LiveSession(pipeline, {"box": Box()}, fps=60, render=False, record_path=sys.argv[1])
+threading.Timer(0.5, lambda: print("ready", flush=True)).start()
+session.run()
+"""
+
+
+def test_kill_minus_9_during_a_flood_loses_at_most_about_100_ms(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    (tmp_path / "m.toml").write_text(MAPPING)
+    log = tmp_path / "flood.jsonl"
+    child = subprocess.Popen([sys.executable, "-c", FLOOD_CHILD, str(log), str(tmp_path / "m.toml")], cwd=repo,
+                             stdout=subprocess.PIPE, text=True, env={**os.environ, "PYTHONPATH": repo})
+    try:
+        assert child.stdout.readline().strip() == "ready"
+        time.sleep(1.5)
+        kill_ns = time.monotonic_ns()
+        os.kill(child.pid, signal.SIGKILL)
+        child.wait(10)
+    finally:
+        if child.poll() is None:
+            child.kill()
+    take = read_take(log)
+    raws = [e.raw for e in take.events]
+    assert len(raws) > 20_000 and raws == list(range(len(raws)))  # nothing missing before the end
+    lost_ms = (kill_ns - take.events[-1].t_ns) / 1e6
+    print(f"kill -9 during a 50k events/s flood: the last {lost_ms:.1f} ms were lost")
+    # the writer syncs every 100 ms and an event waits at most a frame (16.7 ms) to be logged; the rest
+    # is slack for a loaded 2-core machine deciding when the killed child's threads last ran
+    assert lost_ms <= 100 + 17 + 150, f"lost {lost_ms:.1f} ms"
