@@ -10,7 +10,7 @@ per second, input-to-rendered-frame latency p50/p99 over every event (arrival at
 the render thread hands the frame to the outputs), events logged, events dropped, RSS.
 Targets: flood frame rate within 10 % of idle, p99 under 2 frame periods.
 
-    .venv/bin/python bench/flood.py [--rate 50000] [--seconds 5] [--size 256] [--resolution 8000]
+    .venv/bin/python bench/flood.py [--rate 50000] [--seconds 5] [--size 256] [--resolution 8000] [--no-record]
 """
 from __future__ import annotations
 
@@ -117,10 +117,7 @@ def main(argv=None) -> int:
     ap.add_argument("--size", type=int, default=256)
     ap.add_argument("--resolution", type=int, default=8000)
     ap.add_argument("--no-record", action="store_true", help="no take log (to see what logging costs)")
-    ap.add_argument("--switch", type=float, help="sys.setswitchinterval (s)")
     args = ap.parse_args(argv)
-    if args.switch:
-        sys.setswitchinterval(args.switch)
 
     from fas_control.live import LiveSession
     from fas_control.live.setup import device_specs, open_readers

@@ -46,11 +46,11 @@ def _export(args, take, say) -> int:
         target = str(args.log)
         compress = target.endswith(".gz")
         final = write_take(target[:-3] if compress else target, take, compress=compress)
-        say(f"{len(take.events)} events -> {final}")
+        say(f"{sum(1 for _ in take.iter_events())} events -> {final}")
     if args.midi:
         from fas_control.logs.midifile import write_midi_file
 
-        n = write_midi_file(take.events, args.midi, take.start_ns, devices=take.header.get("devices"))
+        n = write_midi_file(take.iter_events(), args.midi, take.start_ns, devices=take.header.get("devices"))
         say(f"{n} MIDI events -> {args.midi}")
     if args.openface:
         from fas_control.logs.export import write_openface_csv

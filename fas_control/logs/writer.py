@@ -181,23 +181,10 @@ def write_take(path, take, *, compress: bool = False) -> Path:
     """Write a whole Take (an imported OpenFace CSV or MIDI file, or a log to copy or compress) as a
     take log: in its file order when it has one, else records placed by time among the events."""
     writer = TakeWriter(path, take.header, compress=compress)
-    for item in take.stream if take.stream is not None else _by_time(take):
+    for item in take.iter_items():  # streamed from a log, placed by time for an import
         if isinstance(item, ControlEvent):
             writer.write(item)
         else:
             fields = dict(item)
             writer.write_record(fields.pop("type"), **fields)
     return writer.close()
-
-
-def _by_time(take):
-    """Events in order, each record before the first event later than it (untimed records last)."""
-    timed = sorted((r for r in take.records if isinstance(r.get("t_ns"), int)), key=lambda r: r["t_ns"])
-    i = 0
-    for event in take.events:
-        while i < len(timed) and timed[i]["t_ns"] < event.t_ns:
-            yield timed[i]
-            i += 1
-        yield event
-    yield from timed[i:]
-    yield from (r for r in take.records if not isinstance(r.get("t_ns"), int))
