@@ -114,15 +114,16 @@ def build_pipeline(take: Take, mapping_path=None, face_spec: str | None = None, 
     Returns (pipeline, notes)."""
     from fas_control.pipeline import Pipeline
 
+    recorded = take.header.get("face") or "default"
     if face_spec is None:
-        recorded = take.header.get("face") or "default"
-        if not isinstance(recorded, str) or ":" in recorded or recorded != "default":
+        if not isinstance(recorded, str) or recorded != "default":
             raise FasError(f"{take.path}: the take's face {recorded!r} is read from files; give --face "
                            f"to replay it (a path in a log is not opened on its own)")
         face_spec = recorded
     if options.get("resolution") is None and isinstance(take.header.get("resolution"), int):
         options["resolution"] = take.header["resolution"]  # range-checked by read_take
-    notes = recorded_face_files(take, options, face_spec)
+    # the recorded library and rig belong to the recorded face; another face uses its own
+    notes = recorded_face_files(take, options, face_spec) if face_spec == recorded else []
     try:
         path, more = mapping_for_take(take, mapping_path)
         notes += more
