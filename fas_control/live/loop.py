@@ -342,7 +342,11 @@ class LiveSession:
         print(("\r" if tty else "") + self.status_line(), end=end, file=self.status_stream, flush=True)
 
     def status_line(self) -> str:
-        return status_line(self.stats, [r.status() for r in self.readers.values()])
+        line = status_line(self.stats, [r.status() for r in self.readers.values()])
+        faults = self.faults()
+        extra = [f"{name.replace('_', ' ')} {faults[name]}" for name in ("input_dropped", "non_finite_dropped",
+                                                                          "pipeline_errors") if faults[name]]
+        return " | ".join([line, *extra])
 
     def status(self) -> dict:
         return {**self.stats.as_dict(), "devices": {a: vars(r.status()) for a, r in self.readers.items()}}
