@@ -8,6 +8,9 @@ import warnings
 from fas_control.commands import numbers
 
 
+BIG_TAKE_BYTES = 16 << 20
+
+
 def add_arguments(p):
     p.add_argument("log", metavar="LOG", help="take log (.jsonl[.gz]), OpenFace CSV (.csv) or MIDI file (.mid)")
     p.add_argument("--mapping", help="replay through this mapping instead of the one the take recorded")
@@ -70,7 +73,10 @@ def render_offline(take, pipeline, fps, args) -> int:
     from fas_control.logs.replay import frame_count, render_to_video, replay_frames
 
     exact = False if args.grid else None
-    total = frame_count(take, fps, args.from_s, args.to_s, args.speed, exact)
+    path = getattr(take, "path", None)
+    big = args.to_s is None and path is not None and path.exists() and path.stat().st_size > BIG_TAKE_BYTES
+    # counting a big take's live frames would read it all once more: its progress bar counts without a total
+    total = None if big else frame_count(take, fps, args.from_s, args.to_s, args.speed, exact)
     frames = replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed, exact)
     platform = None if getattr(args, "gl", "auto") == "auto" else args.gl
     written = render_to_video(frames, pipeline.face, args.out, fps, args.size, platform, total, not args.quiet)
