@@ -1,13 +1,16 @@
 """The per-frame computation shared by live input and replay: events -> mapping -> AUs -> muscles -> mesh."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Iterator
 
 import numpy as np
 
+from .errors import FasError
 from .events import ControlEvent
+from .logs.take import BatchMark, FrameMark
 from .paths import config_path
 from .state import FaceState
 
@@ -37,6 +40,10 @@ class Pipeline:
     emotions: dict | None = None
     mapping: object | None = None
     manual_state: FaceState = field(default_factory=FaceState)
+    emotions_path: Path | None = None
+    bad_states: int = 0  # frames whose state gave no finite mesh (the last good one was shown)
+    last_problem: str = ""
+    _last_good: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def build(cls, face_spec: str = "default", mapping_path=None, resolution: int | None = None,
@@ -57,6 +64,8 @@ class Pipeline:
             library = load_library(library_path)
             emotions_path = Path(emotions_path) if emotions_path else config_path("emotions.toml")
             emotions = load_emotions_quietly(emotions_path, library) if emotions_path.exists() else None
+            if emotions is None:
+                emotions_path = None
             resolver = Resolver(library, deformer.muscle_names, deformer.sides, emotions)
         engine = None
         if mapping is None and mapping_path is not None:
@@ -70,7 +79,8 @@ class Pipeline:
             from .mapping import MappingEngine
 
             engine = MappingEngine(mapping)
-        return cls(face, rig, deformer, resolver, engine, library_path, emotions, mapping)
+        return cls(face, rig, deformer, resolver, engine, library_path, emotions, mapping,
+                   emotions_path=emotions_path if library_path is not None else None)
 
     def reload_library(self) -> None:
         """Read the AU library again (after the editor stored an AU)."""
@@ -86,6 +96,14 @@ class Pipeline:
         if self.engine is None:
             return []
         return list(self.engine.handle(event) or [])
+
+    def feed_frame(self, events: list[ControlEvent]) -> list:
+        """Apply one frame's events coalesced (feed_frame below); returns the actions."""
+        return feed_frame(self, events)
+
+    def continuous(self, device: str, control: str) -> bool:
+        """Whether a frame may fold the control's events to the latest (MappingEngine.continuous)."""
+        return self.engine is None or self.engine.continuous(device, control)
 
     def tick(self, t_ns: int) -> None:
         """Advance time-based filters (One Euro smoothing) to a frame's time."""
@@ -104,8 +122,25 @@ class Pipeline:
         return dict(state.muscles), float(state.jaw)
 
     def vertices(self) -> np.ndarray:
+        """The deformed mesh; a state that gives no finite mesh (a value the model refuses) is
+        dropped and counted in bad_states, and the face keeps its last good shape."""
         activations, jaw = self.activations()
-        return self.deformer.deform(activations, jaw)
+        numbers = [float(jaw), *map(float, activations.values())]
+        if not all(map(math.isfinite, numbers)):
+            return self._keep_last("a muscle activation or the jaw is not a finite number")
+        try:
+            vertices = self.deformer.deform(activations, jaw)
+        except (FasError, ValueError) as exc:  # the model refuses a value (outside its range)
+            return self._keep_last(str(exc))
+        if not np.isfinite(vertices).all():
+            return self._keep_last("the deformed mesh is not finite")
+        self._last_good = vertices
+        return vertices
+
+    def _keep_last(self, why: str) -> np.ndarray:
+        self.bad_states += 1
+        self.last_problem = why
+        return self._last_good if self._last_good is not None else self.face.vertices
 
 
 def load_emotions_quietly(path: Path, library):
@@ -124,6 +159,20 @@ def load_emotions_quietly(path: Path, library):
     return emotions
 
 
+def feed_frame(pipeline, events: list[ControlEvent]) -> list:
+    """Feed one frame's events, coalesced (fas_control.events_buffer.coalesce: each continuous
+    control's latest value, relative steps summed), as live input and replay both do; returns the
+    actions. `pipeline` needs feed(event) and may offer continuous(device, control)."""
+    if not events:
+        return []
+    from .events_buffer import coalesce
+
+    actions = []
+    for event in coalesce(events, getattr(pipeline, "continuous", None)):
+        actions.extend(pipeline.feed(event) or ())
+    return actions
+
+
 def frame_time(start_ns: int, k: int, fps: float) -> int:
     """The deadline of frame k, in integer monotonic nanoseconds."""
     if float(fps).is_integer():
@@ -133,19 +182,37 @@ def frame_time(start_ns: int, k: int, fps: float) -> int:
 
 def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start_ns: int,
            end_ns: int | None = None, first_ns: int | None = None,
-           sample=None) -> Iterator[tuple[int, int, np.ndarray]]:
+           sample=None, reorder_ns: int = 1_000_000_000) -> Iterator[tuple[int, int, np.ndarray]]:
     """Yield (k, t_ns, sample(pipeline)), vertices by default: frame k, at frame_time(start_ns, k, fps),
     includes exactly the events with t_ns <= its deadline. Frames run until the first one at or past
-    end_ns (default: the last event); frames before first_ns take their events but are not yielded."""
-    ordered = sorted(events, key=lambda e: e.t_ns)  # stable: equal times keep arrival order
+    end_ns (default: the last event); frames before first_ns take their events but are not yielded.
+    `events` is read as a stream: in time order to within reorder_ns (a log's order); equal times
+    keep their order. Memory holds reorder_ns of events, not the take."""
+    import heapq
+
     if end_ns is None:
-        end_ns = ordered[-1].t_ns if ordered else start_ns
-    i, k = 0, 0
+        events = sorted(events, key=lambda e: e.t_ns)  # stable: equal times keep arrival order
+        end_ns = events[-1].t_ns if events else start_ns
+    source = iter(events)
+    waiting: list = []  # (t_ns, arrival, event)
+    arrival = 0
+    newest = None
+    exhausted = False
+    k = 0
     while True:
         t = frame_time(start_ns, k, fps)
-        while i < len(ordered) and ordered[i].t_ns <= t:
-            pipeline.feed(ordered[i])
-            i += 1
+        while not exhausted and (newest is None or newest <= t + reorder_ns):
+            event = next(source, None)
+            if event is None:
+                exhausted = True
+                break
+            heapq.heappush(waiting, (event.t_ns, arrival, event))
+            arrival += 1
+            newest = event.t_ns if newest is None else max(newest, event.t_ns)
+        batch = []
+        while waiting and waiting[0][0] <= t:
+            batch.append(heapq.heappop(waiting)[2])
+        feed_frame(pipeline, batch)
         pipeline.tick(t)
         if first_ns is None or t >= first_ns:
             yield k, t, pipeline.vertices() if sample is None else sample(pipeline)
@@ -154,21 +221,20 @@ def frames(events: Iterable[ControlEvent], pipeline: Pipeline, fps: float, start
         k += 1
 
 
-@dataclass(frozen=True)
-class FrameMark:
-    """A frame the live loop computed: its index and deadline (logged between the events)."""
-
-    k: int
-    t_ns: int
-
-
 def frames_from_marks(items: Iterable[ControlEvent | FrameMark], pipeline: Pipeline,
                       first_ns: int | None = None) -> Iterator[tuple[int, int, np.ndarray]]:
-    """Replay a live take exactly: events in log order, one frame at each logged frame mark."""
+    """Replay a live take exactly: the events logged before each frame mark are that frame's batch
+    (fed as the live loop fed them, pipeline.feed_frame), one frame at each logged frame mark."""
+    batch: list[ControlEvent] = []
     for item in items:
-        if isinstance(item, FrameMark):
+        if isinstance(item, BatchMark):  # with actuators the live loop applied this batch on arrival
+            feed_frame(pipeline, batch)
+            batch = []
+        elif isinstance(item, FrameMark):
+            feed_frame(pipeline, batch)
+            batch = []
             pipeline.tick(item.t_ns)
             if first_ns is None or item.t_ns >= first_ns:
                 yield item.k, item.t_ns, pipeline.vertices()
         else:
-            pipeline.feed(item)
+            batch.append(item)

@@ -27,6 +27,9 @@ class CountingPipeline:
         self.fed.append(event)
         return []
 
+    def continuous(self, device, control):
+        return False  # no coalescing: every event is counted
+
     def tick(self, t_ns):
         pass
 
@@ -80,15 +83,15 @@ def test_frames_fall_on_the_live_loops_deadlines():
     assert frame_origin(take, 30.0) == start - 5_000_000  # another frame rate: the grid starts at the take
 
 
-def test_mapping_comes_from_the_option_the_file_or_the_copy_in_the_log(tmp_path):
+def test_mapping_comes_from_the_option_or_the_copy_in_the_log(tmp_path):
     mapping = tmp_path / "m.toml"
     mapping.write_text("name = 'a'\n")
     take = _take([ControlEvent(1, "box", "x", 1, 1.0)], mapping=str(mapping))
-    assert mapping_for_take(take) == (mapping, [])
     assert mapping_for_take(take, tmp_path / "other.toml")[0] == tmp_path / "other.toml"
     mapping.write_text("name = 'changed'\n")
-    path, notes = mapping_for_take(take)
-    assert path != mapping and path.read_text() == "name = 'a'\n" and "changed since the take" in notes[0]
+    path, notes = mapping_for_take(take)  # the recorded path is never opened: the copy is used
+    assert path != mapping and path.read_text() == "name = 'a'\n"
+    path.unlink()
     with pytest.raises(FasError, match="records no mapping; give --mapping"):
         mapping_for_take(_take([ControlEvent(1, "box", "x", 1, 1.0)]))
     au_take = _take([ControlEvent(1, "openface", "AU12", 2.5, 0.5), ControlEvent(1, "openface", "AU45", 1, 0.2)],
@@ -195,6 +198,7 @@ def test_offline_replay_equals_what_the_live_loop_computed(tmp_path, face_spec):
     reader = open_device("sim:hid?script=demo&rate=40", alias="box")
     session = LiveSession(pipeline, {"box": reader}, fps=30.0, record_path=tmp_path / "live.jsonl",
                           header={"mapping": str(mapping), "face": face_spec, "resolution": 300}, render=False,
+                          frame_taps=[lambda k, t, v: None],  # a tap asks the loop for the vertices
                           early_start=False)  # the time-grid comparison below needs every frame on the grid
     session.run(duration_s=1.0)
     take = read_take(tmp_path / "live.jsonl")

@@ -4,6 +4,7 @@ from __future__ import annotations
 import sys
 import warnings
 
+from fas_control.commands import numbers
 from fas_control.errors import FasError
 
 
@@ -14,9 +15,9 @@ def add_arguments(p):
     p.add_argument("--log", metavar="JSONL", help="write SOURCE as a take log (import a .csv or .mid); .gz compresses")
     p.add_argument("--mapping", help="for --openface: map the events through this mapping instead of the take's")
     p.add_argument("--face", help="for --openface: face spec (its AU library decides the AUs)")
-    p.add_argument("--fps", type=float, help="for --openface: frame rate (default: the take's, else 30)")
-    p.add_argument("--from", dest="from_s", type=float, metavar="T", help="start T seconds into the take")
-    p.add_argument("--to", dest="to_s", type=float, metavar="T", help="stop T seconds into the take")
+    p.add_argument("--fps", type=numbers.fps, help="for --openface: frame rate (default: the take's, else 30)")
+    p.add_argument("--from", dest="from_s", type=numbers.seconds, metavar="T", help="start T seconds into the take")
+    p.add_argument("--to", dest="to_s", type=numbers.seconds, metavar="T", help="stop T seconds into the take")
     p.add_argument("--device", default="midi", help="device alias for the events of a .mid file (default midi)")
     p.add_argument("--quiet", action="store_true")
 
@@ -28,19 +29,28 @@ def run(args):
         raise FasError("export: say what to write: --openface CSV, --midi MID and/or --log JSONL")
     take = read_source(args.source, device=args.device)
     say = (lambda *a: None) if args.quiet else (lambda msg: print(f"export: {msg}", file=sys.stderr))
+    told = len(take.problems)
     for line in take.problems:
         say(line)
+    try:
+        return _export(args, take, say)
+    finally:  # a streamed take finds its bad records as it goes
+        for line in take.problems[told:]:
+            say(line)
+
+
+def _export(args, take, say) -> int:
     if args.log:
         from fas_control.logs import write_take
 
         target = str(args.log)
         compress = target.endswith(".gz")
         final = write_take(target[:-3] if compress else target, take, compress=compress)
-        say(f"{len(take.events)} events -> {final}")
+        say(f"{sum(1 for _ in take.iter_events())} events -> {final}")
     if args.midi:
         from fas_control.logs.midifile import write_midi_file
 
-        n = write_midi_file(take.events, args.midi, take.start_ns, devices=take.header.get("devices"))
+        n = write_midi_file(take.iter_events(), args.midi, take.start_ns, devices=take.header.get("devices"))
         say(f"{n} MIDI events -> {args.midi}")
     if args.openface:
         from fas_control.logs.export import write_openface_csv

@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import FasError
+from ..outfiles import make_parent
 from ..paths import config_path
+from . import numbers
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -20,9 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="numbers in a mapping are 0..1 (unit) or OpenFace 0..5")
     parser.add_argument("--render", metavar="PNG", help="write a rendered image")
     parser.add_argument("--out", metavar="NPZ", help="write rest, deformed (float64) and faces (int) arrays")
-    parser.add_argument("--width", type=int, default=512)
-    parser.add_argument("--height", type=int, default=512)
-    parser.add_argument("--resolution", type=int, default=None, help="mesh resolution for generated faces")
+    parser.add_argument("--width", type=numbers.pixels, default=512)
+    parser.add_argument("--height", type=numbers.pixels, default=512)
+    parser.add_argument("--resolution", type=numbers.resolution, default=None, help="mesh resolution for generated faces")
 
 
 def expression_state(text: str, emotions_path=None, scale: str = "unit"):
@@ -68,7 +70,7 @@ def run(args) -> int:
     deformed = np.asarray(deformer.deform(activations, jaw=jaw), dtype=np.float64)
     if args.out:
         out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
+        make_parent(out)
         np.savez(out, rest=rest, deformed=deformed, faces=np.asarray(face.faces, dtype=np.int64))
         print(f"wrote {out}")
     if args.render:

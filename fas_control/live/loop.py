@@ -1,21 +1,24 @@
-"""The frame loop: deadline scheduling on a monotonic clock, one render thread, outputs, the take log."""
+"""The frame loop: deadline scheduling on a monotonic clock, the frame driver (sinks, render thread,
+actuators), the take log."""
 from __future__ import annotations
 
 import logging
-import queue
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from fas_control.events import ControlEvent
+from fas_control.events_buffer import EventBuffer
+from fas_control.outputs.driver import output_failed  # noqa: F401 (kept importable from here)
 from fas_control.pipeline import Pipeline, frame_time
 
 from .stats import LiveStats, status_line
 
 log = logging.getLogger("fas_control.live")
+ACTUATOR_SWITCH_INTERVAL_S = 0.0005
+PARK_TIMEOUT_S = 5.0  # at the end of a take, the actuators get this long to ease home
 
 
 @dataclass
@@ -34,89 +37,14 @@ class LiveSummary:
                 "logs": [str(p) for p in self.logs]}
 
 
-class RenderWorker:
-    """The one thread that owns the GL context: renders the latest submitted vertices, newest wins."""
-
-    def __init__(self, face, width: int, height: int, outputs, stats: LiveStats):
-        self._face, self._size, self._outputs, self._stats = face, (width, height), list(outputs), stats
-        self._cond = threading.Condition()
-        self._job = None
-        self._rendering = False
-        self._closing = False
-        self._error: BaseException | None = None
-        self._ready = threading.Event()
-        self._thread = threading.Thread(target=self._run, name="render", daemon=True)
-        self._thread.start()
-        self._ready.wait(60)
-        if self._error is not None:
-            raise self._error
-
-    def submit(self, k: int, t_ns: int, vertices: np.ndarray | None, arrivals: list[int]) -> None:
-        """Hand over a frame; `arrivals` are the arrival times of the events it is the first to show.
-        vertices None: the face has not changed, so the outputs get the last picture again."""
-        with self._cond:
-            if self._job is not None:
-                if vertices is None:  # the pending frame shows the same face
-                    return
-                if self._job[2] is not None:  # not rendered in time: its events show in this one
-                    self._stats.frame_superseded()
-                arrivals = self._job[3] + arrivals
-            self._job = (k, t_ns, vertices, arrivals)
-            self._cond.notify()
-
-    def _run(self):
-        from fas_control.render import Renderer
-
-        try:
-            renderer = Renderer(self._face, self._size[0], self._size[1])
-        except BaseException as exc:  # reported to the constructor's caller
-            self._error = exc
-            self._ready.set()
-            return
-        self._ready.set()
-        image = None
-        try:
-            while True:
-                with self._cond:
-                    self._cond.wait_for(lambda: self._job is not None or self._closing)
-                    if self._job is None:
-                        return
-                    k, t_ns, vertices, arrivals = self._job
-                    self._job = None
-                    self._rendering = True
-                if vertices is not None or image is None:
-                    image = renderer.render(self._face.vertices if vertices is None else vertices)
-                self._stats.frame_rendered(arrivals)
-                for out in self._outputs:
-                    try:
-                        out.write(k, t_ns, image)
-                    except Exception as exc:  # an output failing never stops the face
-                        log.warning("output %s failed: %s", type(out).__name__, exc)
-                with self._cond:
-                    self._rendering = False
-        finally:
-            renderer.close()
-
-    @property
-    def idle(self) -> bool:
-        """Nothing queued and nothing being rendered."""
-        with self._cond:
-            return self._job is None and not self._rendering
-
-    def close(self):
-        with self._cond:
-            self._closing = True
-            self._cond.notify()
-        self._thread.join(30)
-
-
 class LiveSession:
     """Device readers feed a queue; a frame loop at `fps` drains it, maps, resolves, deforms and renders."""
 
     def __init__(self, pipeline: Pipeline, readers: dict, fps: float = 60.0, outputs=(),
                  record_path=None, header: dict | None = None, size: tuple[int, int] = (512, 512),
-                 render: bool = True, status_every: float = 1.0, status_stream=None, takes_dir="takes",
-                 frame_taps=(), early_start: bool = True):
+                 render: bool | None = None, status_every: float = 1.0, status_stream=None, takes_dir="takes",
+                 frame_taps=(), early_start: bool = True, actuators=(), lost_device_s: float | None = None,
+                 arm: bool = False):
         self.pipeline, self.readers, self.fps = pipeline, dict(readers), float(fps)
         self.outputs, self.size, self.render = list(outputs), size, render
         self.record_path = Path(record_path) if record_path else None
@@ -125,12 +53,25 @@ class LiveSession:
         self.takes_dir = Path(takes_dir)
         self.frame_taps = list(frame_taps)  # callables (k, t_ns, vertices), on the frame loop thread
         self.early_start = early_start
+        self.actuators = list(actuators)  # servo sinks (fas_control.outputs.actuators): own rate, input-driven
+        self.servo_hz = max((a.rate_hz for a in self.actuators), default=0.0)
+        self.lost_device_s = lost_device_s  # a device lost this long sends the actuators home (None: never)
+        self.arm = arm  # arm the actuators at the start (else an action:arm binding does)
+        self._early: list[ControlEvent] = []  # applied on arrival (actuators), not yet shown in a frame
+        self._driver = None
+        self._servo_next: int | None = None
+        self._lost_since: int | None = None
+        self.servo_lateness_ns: list[int] = []  # per servo frame: sent - its grid time (bench/outputs.py)
         self.stats = LiveStats()
         self.stop_event = threading.Event()
-        self._queue: queue.SimpleQueue[ControlEvent] = queue.SimpleQueue()
+        self._buffer = EventBuffer()  # bounded: a flood is dropped and counted past its capacity
+        self._dropped_logged = 0
+        self.pipeline_errors = 0  # frames whose computation raised (the last good face was shown)
+        self.write_errors: list[str] = []  # take logs that could not be written whole
+        self.output_errors: dict[str, str] = {}  # outputs (a video on a full disk...) that failed
+        self._reported: set[str] = set()
         self._writer = None
         self._logs: list[Path] = []
-        self._pending: list[ControlEvent] = []
 
     # --- the take log --------------------------------------------------------------------------
     def _start_log(self, path: Path | None = None) -> None:
@@ -143,22 +84,29 @@ class LiveSession:
             from fas_control.paths import unused_path  # two takes in one second: take-...-2.jsonl
 
             path = unused_path(self.takes_dir / time.strftime("take-%Y%m%d-%H%M%S.jsonl"))[0]
-        header = {**self.header, "devices": {a: r.spec for a, r in self.readers.items()}, "fps": self.fps,
-                  "start_ns": self._t0}
+        from fas_control.logs.format import face_files
+
+        header = {"face_files": face_files(self.pipeline), **self.header,
+                  "devices": {a: r.spec for a, r in self.readers.items()}, "fps": self.fps, "start_ns": self._t0}
         self._writer = TakeWriter(path, header)
         self._logs.append(Path(path))
         log.info("recording to %s", path)
 
     def _stop_log(self) -> None:
         if self._writer is not None:
-            self._writer.close()
-            self._writer = None
+            writer, self._writer = self._writer, None
+            try:
+                writer.close()
+            except Exception as exc:  # noqa: BLE001 - already reported when it happened; the exit code says it
+                self.write_errors.append(str(exc))
 
     # --- actions -------------------------------------------------------------------------------
     def _perform(self, action) -> None:
         name = getattr(action, "name", action)
         params = getattr(action, "params", {}) or {}
-        if name == "record_start":
+        if name in ("estop", "arm", "disarm"):
+            self._actuate(time.monotonic_ns(), name)
+        elif name == "record_start":
             self._start_log()
         elif name == "record_stop":
             self._stop_log()
@@ -186,67 +134,167 @@ class LiveSession:
     # --- the loop ------------------------------------------------------------------------------
     def _drain(self, deadline_ns: int) -> list[ControlEvent]:
         """Events that arrived by the deadline, in arrival order; later ones wait for the next frame."""
-        while True:
-            try:
-                self._pending.append(self._queue.get_nowait())
-            except queue.Empty:
-                break
-        if not self._pending:
-            return []
-        self._pending.sort(key=lambda e: e.t_ns)
-        n = 0
-        while n < len(self._pending) and self._pending[n].t_ns <= deadline_ns:
-            n += 1
-        due, self._pending = self._pending[:n], self._pending[n:]
-        return due
+        return self._buffer.take(deadline_ns)
 
-    def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, worker) -> int | None:
+    def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, driver) -> int | None:
         """Wait for the frame's deadline and return its time (None when stopped).
 
         Early start: input that arrives while the face is at rest (no input in the last frame
         period) and the renderer is idle starts the frame at once, so an onset shows after one
-        render, not after up to a frame period more; the deadline grid then restarts from it.
+        render, not after up to a frame period more; the deadline grid stays (rate <= fps).
+        With actuators, events are applied as they arrive and the actuators follow at once, and
+        servo frames go out on their own grid while the loop waits.
         """
         while True:
             now = time.monotonic_ns()
+            if self._servo_next is not None and now >= self._servo_next:
+                self._servo_tick(now)
             if now >= deadline:
                 return deadline
             if self.stop_event.is_set():
                 return None
-            onset = self.early_start and bool(self._pending) and now - last_input_frame_ns >= period_ns
-            if onset and (worker is None or worker.idle):
+            if self.actuators and self._buffer:  # all arrived before now < deadline: this frame's events
+                events = self._buffer.take(now)
+                if events:
+                    self._apply_guarded(events)
+                    self._early += events
+                    self._actuate(time.monotonic_ns(), "step")
+            waiting = bool(self._buffer) or bool(self._early)
+            onset = self.early_start and waiting and now - last_input_frame_ns >= period_ns
+            if onset and driver.idle:
                 return now
-            wait_s = min((deadline - now) / 1e9, 0.001 if onset else 0.05)  # onset: poll for the renderer
-            try:
-                self._pending.append(self._queue.get(timeout=wait_s))
-            except queue.Empty:
-                pass
+            wait_ns = deadline - now
+            if self._servo_next is not None:
+                wait_ns = min(wait_ns, max(0, self._servo_next - now))
+            wait_s = min(wait_ns / 1e9, 0.001 if onset else 0.05)  # onset: poll for the renderer
+            self._buffer.wait(wait_s)
+
+    # --- actuators -------------------------------------------------------------------------------
+    def _actuate(self, t_ns: int, op: str) -> None:
+        """Evaluate the actuators at t_ns (op: step, arm, disarm, estop), logged so a replay sends the same."""
+        if not self.actuators or self._driver is None:
+            return
+        if self._writer is not None:
+            self._writer.write_record("actuate", t_ns=t_ns, op=op)
+        self._driver.actuate(self.pipeline, t_ns, op)
+
+    def _servo_tick(self, now: int) -> None:
+        """One servo frame on the steady grid; a device lost for too long sends the actuators home."""
+        t = self._servo_next
+        period = int(1e9 / self.servo_hz)
+        self._servo_next = t + period if now - t < period else now + period  # late: never pile up
+        if self.lost_device_s is not None:
+            lost = any(r.status().state in ("lost", "retrying") for r in self.readers.values())
+            if not lost:
+                self._lost_since = None
+            elif self._lost_since is None:
+                self._lost_since = now
+            elif self._lost_since >= 0 and now - self._lost_since >= self.lost_device_s * 1e9:
+                log.warning("a device was lost for %.1f s: actuators go home and disarm", self.lost_device_s)
+                self._lost_since = -1  # once per loss
+                self._actuate(t, "estop")
+                return
+        self._actuate(t, "step")
+        if len(self.servo_lateness_ns) < 100_000:
+            self.servo_lateness_ns.append(time.monotonic_ns() - t)
+
+    def _park(self, timeout_s: float = PARK_TIMEOUT_S) -> None:
+        """Send every actuator home at its limited speed and disarm, stepping until they are there."""
+        if not self.actuators or self._driver is None:
+            return
+        self._actuate(time.monotonic_ns(), "estop")
+        period = 1e9 / self.servo_hz
+        end = time.monotonic_ns() + timeout_s * 1e9
+        t = time.monotonic_ns()
+        while not all(a.at_rest for a in self.actuators) and t < end:
+            t += int(period)
+            time.sleep(max(0.0, (t - time.monotonic_ns()) / 1e9))
+            self._actuate(t, "step")
 
     def _apply(self, events: list[ControlEvent]) -> None:
-        for event in events:
-            if self._writer is not None:
-                self._writer.write(event)
-            for action in self.pipeline.feed(event):
-                self._perform(action)
+        """Log every event, then feed the batch coalesced (one value per moved control)."""
+        if self._writer is not None and events:
+            self._writer.write_many(events)
+        for action in self.pipeline.feed_frame(events):
+            self._perform(action)
         self.stats.events_applied(len(events))
+
+    def _apply_guarded(self, events: list[ControlEvent]) -> None:
+        try:
+            self._apply(events)
+        except Exception as exc:  # noqa: BLE001 - a bad value must never end the take
+            self._pipeline_error(exc)
+
+    def _pipeline_error(self, exc: BaseException) -> None:
+        self.pipeline_errors += 1
+        message = f"{type(exc).__name__}: {exc}"
+        if message not in self._reported:
+            self._reported.add(message)
+            log.error("frame %d: %s (the face keeps its last good state; the take goes on)",
+                      self.stats.frames_computed, message)
+
+    def _compute(self, drained: list[ControlEvent], deadline: int, last_frame):
+        """Apply the frame's events and sample its face; an error in the pipeline is counted and
+        reported once per kind, and the face keeps its last good shape (the show goes on)."""
+        try:
+            self._apply(drained)
+            if drained and self.actuators:
+                self._actuate(time.monotonic_ns(), "step")
+            self.pipeline.tick(deadline)
+            frame = self._driver.sample(self.pipeline, self._k, deadline)
+        except Exception as exc:  # noqa: BLE001 - a bad value must never end the take
+            self._pipeline_error(exc)
+            if last_frame is not None:
+                import dataclasses
+
+                frame = dataclasses.replace(last_frame, k=self._k, t_ns=deadline)
+            else:
+                from fas_control.outputs import Frame
+
+                frame = Frame(self._k, deadline,
+                              vertices=self.pipeline.face.vertices if self._driver.wants_vertices else None)
+        dropped = self._buffer.dropped_total
+        if dropped != self._dropped_logged:
+            if self._dropped_logged == 0:
+                log.warning("input flood: the event buffer is full (%d events); newer events are dropped "
+                            "and counted", self._buffer.capacity)
+            self._dropped_logged = dropped
+            if self._writer is not None:
+                self._writer.write_record("input_dropped", t_ns=deadline, devices=dict(self._buffer.dropped))
+        return frame
 
     def run(self, duration_s: float | None = None) -> LiveSummary:
         """Run until stop_event is set (Ctrl-C, SIGTERM, a window closed) or for duration_s seconds."""
+        from fas_control.outputs.driver import FrameDriver
+
+        switch_interval = sys.getswitchinterval()
+        if self.actuators:  # a busy render thread hands the GIL over within 0.5 ms, not 5: servo commands wait less
+            sys.setswitchinterval(ACTUATOR_SWITCH_INTERVAL_S)
         self._t0 = time.monotonic_ns()
         if self.record_path is not None:
             self._start_log(self.record_path)
-        worker = RenderWorker(self.pipeline.face, *self.size, self.outputs, self.stats) if self.render else None
+        # render None: GL only when a sink wants an image; True: always (timing a render); False: never
+        sinks = [o for o in self.outputs if self.render is not False or "image" not in getattr(o, "needs", {"image"})]
+        if self.render and not any("image" in getattr(o, "needs", {"image"}) for o in sinks):
+            from fas_control.outputs.base import Output
+
+            sinks.append(Output())  # renders and drops the picture
+        driver = self._driver = FrameDriver(self.pipeline.face, sinks + self.actuators, self.size, stats=self.stats,
+                                            want_vertices=bool(self.frame_taps), errors=self.output_errors)
         for alias, reader in self.readers.items():
-            reader.start(self._queue.put)
+            reader.start(self._buffer.put)
         period_ns = 1e9 / self.fps
         t0 = self._t0 = time.monotonic_ns()
         if self._writer is not None:
             self._writer.write_record("start", t_ns=t0, fps=self.fps)
+        if self.actuators:
+            self._actuate(t0, "arm" if self.arm else "step")
+            self._servo_next = t0 + int(1e9 / self.servo_hz)
         end_ns = None if duration_s is None else t0 + int(duration_s * 1e9)
         next_status = t0 + int(self.status_every * 1e9)
         k = 0
         last_input_frame = t0 - int(period_ns)  # when a frame last showed new input
-        last_vertices = None
+        frame = None
         try:
             while not self.stop_event.is_set():
                 deadline = frame_time(t0, k, self.fps)
@@ -254,51 +302,69 @@ class LiveSession:
                     break
                 now = time.monotonic_ns()
                 if now < deadline:
-                    start = self._wait_for_frame(deadline, last_input_frame, period_ns, worker)
+                    start = self._wait_for_frame(deadline, last_input_frame, period_ns, driver)
                     if start is None:
                         break
-                    if start < deadline:  # early start: the grid restarts at this frame
-                        t0 = start - frame_time(0, k, self.fps)
-                        deadline = start
+                    if start < deadline:  # early start: this frame moves ahead within its slot; the
+                        deadline = start  # grid stays, so the rate never exceeds fps (issue 15.8)
                 elif now - deadline > period_ns:  # late by more than a frame: skip, never pile up
                     missed = int((now - deadline) // period_ns)
                     self.stats.frames_missed(missed)
                     k += missed
                     deadline = frame_time(t0, k, self.fps)
-                due = self._drain(deadline)
+                drained = self._drain(deadline)
+                due, self._early = self._early + drained, []
                 if due:
                     last_input_frame = deadline
-                self._apply(due)
-                self.pipeline.tick(deadline)
-                vertices = self.pipeline.vertices()
+                self._k = k
+                frame = self._compute(drained, deadline, frame)
                 if self._writer is not None:
                     self._writer.write_record("frame", k=k, t_ns=deadline)
                 self.stats.frame_computed()
                 for tap in self.frame_taps:
-                    tap(k, deadline, vertices)
-                if worker is not None:  # an unchanged face is not rendered again
-                    same = last_vertices is not None and np.array_equal(vertices, last_vertices)
-                    worker.submit(k, deadline, None if same else vertices, [e.t_ns for e in due])
-                    last_vertices = vertices
+                    tap(k, deadline, frame.vertices)
+                driver.push(frame, arrivals=[e.t_ns for e in due])
                 k += 1
                 if self.status_stream is not None and time.monotonic_ns() >= next_status:
                     next_status += int(self.status_every * 1e9)
                     self._print_status(final=False)
-                if any(getattr(out, "closed", False) for out in self.outputs):  # a window was closed
+                if driver.closed:  # a window was closed
                     break
         finally:
+            self.stop_event.set()  # the take is stopping (a shutdown watchdog starts its clock)
             for reader in self.readers.values():
                 reader.stop()
-            self._apply(self._drain(2**63 - 1))  # what arrived before the stop is kept
-            if worker is not None:
-                worker.close()
-            self._stop_log()
-            for out in self.outputs:
-                out.close()
-            if self.status_stream is not None:
-                self._print_status(final=True)
-        return LiveSummary((time.monotonic_ns() - t0) / 1e9, self.stats.as_dict(),
+            try:
+                self._apply(self._drain(2**63 - 1))  # what arrived before the stop is kept
+            except Exception as exc:  # noqa: BLE001 - the log still closes
+                log.error("after the last frame: %s: %s", type(exc).__name__, exc)
+            try:
+                self._park()
+            finally:
+                try:
+                    driver.close()
+                finally:
+                    self._stop_log()
+                    for out in self.outputs:
+                        if all(out is not sink for sink in sinks):
+                            try:
+                                out.close()
+                            except Exception as exc:  # noqa: BLE001 - e.g. a video that cannot be finished
+                                output_failed(out, exc, self.output_errors)
+                    if self.status_stream is not None:
+                        self._print_status(final=True)
+                    sys.setswitchinterval(switch_interval)
+        return LiveSummary((time.monotonic_ns() - t0) / 1e9, {**self.stats.as_dict(), **self.faults()},
                            [r.status() for r in self.readers.values()], self._logs)
+
+    def faults(self) -> dict:
+        """What the take survived: input dropped by the full buffer, values dropped as not finite,
+        frames that kept the last good face."""
+        engine = self.pipeline.engine
+        return {"write_errors": list(self.write_errors) + list(self.output_errors.values()),
+                "input_dropped": self._buffer.dropped_total,
+                "non_finite_dropped": getattr(engine, "non_finite", 0),
+                "bad_states": getattr(self.pipeline, "bad_states", 0), "pipeline_errors": self.pipeline_errors}
 
     def _print_status(self, final: bool) -> None:
         """Rewrite one line on a terminal; one line per second into a file or pipe. Log lines, device
@@ -314,7 +380,14 @@ class LiveSession:
             self._console = None
 
     def status_line(self) -> str:
-        return status_line(self.stats, [r.status() for r in self.readers.values()])
+        line = status_line(self.stats, [r.status() for r in self.readers.values()])
+        faults = self.faults()
+        extra = [f"{name.replace('_', ' ')} {faults[name]}" for name in ("input_dropped", "non_finite_dropped",
+                                                                          "pipeline_errors") if faults[name]]
+        return " | ".join([line, *extra])
 
     def status(self) -> dict:
-        return {**self.stats.as_dict(), "devices": {a: vars(r.status()) for a, r in self.readers.items()}}
+        status = {**self.stats.as_dict(), "devices": {a: vars(r.status()) for a, r in self.readers.items()}}
+        if self.actuators:
+            status["actuators"] = [a.status() for a in self.actuators]
+        return status

@@ -1,6 +1,7 @@
 """Replay a take through the same pipeline as live input: frames are a pure function of the events."""
 from __future__ import annotations
 
+import hashlib
 import re
 import tempfile
 from fractions import Fraction
@@ -12,8 +13,7 @@ import numpy as np
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 
-from .format import FRAME
-from .reader import Take
+from .take import FrameMark, Take
 
 NS_PER_S = 1_000_000_000
 _AU_CONTROL = re.compile(r"([LR]?)AU(\d+)\Z")
@@ -43,48 +43,106 @@ def is_au_stream(take: Take) -> bool:
 
 
 def mapping_for_take(take: Take, mapping_path=None) -> tuple[Path | None, list[str]]:
-    """The mapping file to replay with: --mapping, else the take's mapping file if unchanged, else the
-    copy embedded in the header (written to a temporary file). None for an AU stream without one."""
+    """The mapping file to replay with: --mapping, else the copy embedded in the header (written to
+    a temporary file). A path recorded in a log is never opened: a crafted log could name any file.
+    None for an AU stream without one."""
     if mapping_path is not None:
         return Path(mapping_path), []
     entry = take.header.get("mapping")
     if isinstance(entry, str):
         entry = {"path": entry, "text": None, "sha256": None}
-    if not entry:
+    if not entry or not isinstance(entry, dict):
         if is_au_stream(take) or not take.events:
             return None, []
         raise FasError(f"{take.path}: the take records no mapping; give --mapping FILE")
-    path = Path(entry["path"]) if entry.get("path") else None
     text = entry.get("text")
-    if path is not None and path.exists() and (text is None or path.read_text(encoding="utf-8") == text):
-        return path, []
-    if text is None:
-        raise FasError(f"{take.path}: mapping {path} no longer exists and the take holds no copy; give --mapping FILE")
-    fd, tmp = tempfile.mkstemp(prefix=_TEMP_PREFIX, suffix=".toml")
+    if not isinstance(text, str):
+        raise FasError(f"{take.path}: the take names mapping {entry.get('path')!r} but holds no copy of it; "
+                       f"give --mapping FILE (a path in a log is not opened on its own)")
+    return _temporary(text, ".toml"), []
+
+
+def _temporary(text: str, suffix: str) -> Path:
+    fd, tmp = tempfile.mkstemp(prefix=_TEMP_PREFIX, suffix=suffix)
     with open(fd, "w", encoding="utf-8") as fh:
         fh.write(text)
-    note = (f"mapping {path} changed since the take; replaying with the copy in the log"
-            if path is not None and path.exists() else "replaying with the mapping copy in the log")
-    return Path(tmp), [note]
+    return Path(tmp)
+
+
+def _is_temporary(path) -> bool:
+    path = Path(path)
+    return path.name.startswith(_TEMP_PREFIX) and path.parent == Path(tempfile.gettempdir())
+
+
+FACE_FILES = {"library": "library_path", "rig": "rig_path", "emotions": "emotions_path"}
+
+
+def recorded_face_files(take: Take, options: dict, face_spec: str) -> list[str]:
+    """Fill options with temporary copies of the AU library, rig and emotion presets the take
+    embeds (issue 14.8: replay with what was recorded), unless the user named a file; notes say
+    where the current shipped file differs. A path recorded in the log is never opened."""
+    from fas_control.pipeline import default_library_path
+    from fas_control.paths import config_path
+
+    notes = []
+    embedded = take.header.get("face_files")
+    embedded = embedded if isinstance(embedded, dict) else {}
+    current = {"library": default_library_path(face_spec), "emotions": config_path("emotions.toml"),
+               "rig": config_path("rigs", f"{face_spec.split(':', 1)[0]}.toml")}
+    for kind, option in FACE_FILES.items():
+        if options.get(option) is not None:
+            continue
+        entry = embedded.get(kind)
+        text = entry.get("text") if isinstance(entry, dict) else None
+        if not isinstance(text, str):
+            continue
+        options[option] = _temporary(text, ".toml")
+        shipped = current.get(kind)
+        if shipped is not None and shipped.exists():
+            digest = hashlib.sha256(shipped.read_bytes()).hexdigest()
+            if digest != entry.get("sha256"):
+                notes.append(f"{kind} {shipped} changed since the take; replaying with the copy in the log "
+                             f"(--{'library' if kind == 'library' else kind} FILE to choose another)"
+                             if kind != "emotions" else
+                             f"emotion presets {shipped} changed since the take; replaying with the copy in the log")
+    return notes
 
 
 def build_pipeline(take: Take, mapping_path=None, face_spec: str | None = None, **options):
-    """A Pipeline for the take: its face (or face_spec), its mapping (or mapping_path), or direct
-    AU binding for an AU stream. Returns (pipeline, notes)."""
+    """A Pipeline for the take: its face (or face_spec), its mapping, AU library, rig and emotion
+    presets as the take embeds them (or as given), or direct AU binding for an AU stream.
+    Returns (pipeline, notes)."""
     from fas_control.pipeline import Pipeline
 
-    face_spec = face_spec or take.header.get("face") or "default"
-    for option in ("resolution", "rig_path", "library_path"):  # as recorded, unless given
-        if options.get(option) is None and take.header.get(option) is not None:
-            options[option] = take.header[option]
-    path, notes = mapping_for_take(take, mapping_path)
-    if path is not None:
-        try:
-            return Pipeline.build(face_spec, mapping_path=path, **options), notes
-        finally:
-            if path.name.startswith(_TEMP_PREFIX) and path.parent == Path(tempfile.gettempdir()):
-                path.unlink(missing_ok=True)
+    recorded = take.header.get("face") or "default"
+    if face_spec is None:
+        if not isinstance(recorded, str) or recorded != "default":
+            raise FasError(f"{take.path}: the take's face {recorded!r} is read from files; give --face "
+                           f"to replay it (a path in a log is not opened on its own)")
+        face_spec = recorded
+    if options.get("resolution") is None and isinstance(take.header.get("resolution"), int):
+        options["resolution"] = take.header["resolution"]  # range-checked by read_take
+    # the recorded library and rig belong to the recorded face; another face uses its own
+    notes = recorded_face_files(take, options, face_spec) if face_spec == recorded else []
+    try:
+        path, more = mapping_for_take(take, mapping_path)
+        notes += more
+        if path is not None:
+            try:
+                return Pipeline.build(face_spec, mapping_path=path, **options), notes
+            finally:
+                if _is_temporary(path):
+                    path.unlink(missing_ok=True)
+        return _au_stream_pipeline(take, face_spec, options, notes)
+    finally:
+        for option in FACE_FILES.values():
+            if options.get(option) is not None and _is_temporary(options[option]):
+                Path(options[option]).unlink(missing_ok=True)
+
+
+def _au_stream_pipeline(take: Take, face_spec: str, options: dict, notes: list[str]):
     from fas_control.mapping import MappingEngine
+    from fas_control.pipeline import Pipeline
 
     pipeline = Pipeline.build(face_spec, **options)
     library = getattr(pipeline.resolver, "library", None)
@@ -102,11 +160,10 @@ def build_pipeline(take: Take, mapping_path=None, face_spec: str | None = None, 
 def frame_origin(take: Take, fps: float) -> int:
     """Frame 0's time: the live loop's `start` record when the take was recorded at this fps
     (so replayed frames fall on the live frame deadlines), else the header's start_ns."""
-    for rec in take.records:
-        if rec.get("type") == "start" and isinstance(rec.get("t_ns"), int):
-            if rec.get("fps") in (None, fps) and take.header.get("fps") in (None, fps):
-                return rec["t_ns"]
-            break
+    rec = take.start_record()
+    if rec is not None and isinstance(rec.get("t_ns"), int):
+        if rec.get("fps") in (None, fps) and take.header.get("fps") in (None, fps):
+            return rec["t_ns"]
     return take.start_ns
 
 
@@ -133,23 +190,21 @@ def replay_window(take: Take, fps: float, from_s=None, to_s=None, speed=1.0):
         raise FasError(f"--from {from_s}: the take is only {(end - origin) / 1e9:.3f} s long")
     if first_ns is not None and end_ns < first_ns:
         raise FasError(f"--to {to_s} is before --from {from_s}")
+    events = take.iter_events(end_ns if to_s is not None else None)  # a stream: --to stops reading there
     if speed != 1:
-        events = [ControlEvent(_scale(e.t_ns, origin, speed), e.device, e.control, e.raw, e.value, e.kind)
-                  for e in take.events]
+        events = (ControlEvent(_scale(e.t_ns, origin, speed), e.device, e.control, e.raw, e.value, e.kind)
+                  for e in events)
         first_ns = None if first_ns is None else _scale(first_ns, origin, speed)
         end_ns = _scale(end_ns, origin, speed)
-    else:
-        events = list(take.events)
     if to_s is not None:
-        events = [e for e in events if e.t_ns <= end_ns]
+        events = (e for e in events if e.t_ns <= end_ns)
     return events, origin, first_ns, end_ns
 
 
 def uses_frame_marks(take: Take, fps: float, speed=1.0) -> bool:
     """True when a replay can show the live loop's own frames: the take has frame marks, was
     recorded at this fps, and plays at speed 1."""
-    return (speed_fraction(speed) == 1 and take.header.get("fps") == fps
-            and any(r.get("type") == FRAME for r in take.records))
+    return speed_fraction(speed) == 1 and take.header.get("fps") == fps and take.has_frame_marks()
 
 
 def replay_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed=1.0, exact: bool | None = None
@@ -173,7 +228,7 @@ def _marked_frames(take: Take, pipeline, fps: float, origin: int, first_ns, end_
     before; when an onset started a frame early (docs/live.md) the grid keeps the take's timing."""
     from fas_control.pipeline import FrameMark, frame_time, frames_from_marks
 
-    items = [it for it in take.marked_items() if not (isinstance(it, FrameMark) and it.t_ns > end_ns)]
+    items = (it for it in take.marked_items(end_ns) if not (isinstance(it, FrameMark) and it.t_ns > end_ns))
     j, current = None, None
     for _, t, vertices in frames_from_marks(items, pipeline, first_ns):
         if j is None:
@@ -197,8 +252,14 @@ def frame_count(take: Take, fps: float, from_s=None, to_s=None, speed=1.0, exact
 
     _, origin, first_ns, end_ns = replay_window(take, fps, from_s, to_s, speed)
     if exact if exact is not None else uses_frame_marks(take, fps, speed):
-        ts = [m.t_ns for m in take.frame_marks() if (first_ns is None or m.t_ns >= first_ns) and m.t_ns <= end_ns]
-        return _slot(origin, ts[-1], fps, frame_time) - _slot(origin, ts[0], fps, frame_time) + 1 if ts else 0
+        first = last = None  # the first and last frame mark in the window, streamed
+        for m in take.marked_items(end_ns):
+            if isinstance(m, FrameMark) and (first_ns is None or m.t_ns >= first_ns) and m.t_ns <= end_ns:
+                first = m.t_ns if first is None else first
+                last = m.t_ns
+        if first is None:
+            return 0
+        return _slot(origin, last, fps, frame_time) - _slot(origin, first, fps, frame_time) + 1
     k_end = _first_k_at(origin, end_ns, fps, frame_time)
     k_first = 0 if first_ns is None else _first_k_at(origin, first_ns, fps, frame_time)
     return max(0, k_end - k_first + 1)
@@ -221,45 +282,28 @@ def state_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed
 
 
 def render_to_video(frames, face, out, fps: float, size: int, platform: str | None = None,
-                    total: int | None = None, progress: bool = False) -> int:
-    """Render (k, t_ns, vertices) frames in this thread and encode them on another (a small bounded
-    queue keeps order and memory), to an MP4 or a PNG folder. Returns the number of frames written."""
-    import queue
+                    total: int | None = None, progress: bool = False, sinks=()) -> int:
+    """Render (k, t_ns, vertices) frames through the frame driver, every frame in order, to an MP4 or a
+    PNG folder (encoded on its own thread) and any other `sinks`. Returns the number of frames written."""
     import sys
-    import threading
 
     from tqdm import tqdm
 
-    from fas_control.render import Renderer, VideoWriter
+    from fas_control.outputs import Frame
+    from fas_control.outputs.driver import FrameDriver
+    from fas_control.outputs.video import VideoOutput
 
-    writer = VideoWriter(out, fps)
-    images: queue.Queue = queue.Queue(maxsize=8)
-    failure: list[BaseException] = []
-
-    def encode():
-        while (image := images.get()) is not None:
-            if not failure:
-                try:
-                    writer.append(image)
-                except BaseException as exc:  # reported in the rendering thread
-                    failure.append(exc)
-
-    encoder = threading.Thread(target=encode, name="replay-encoder", daemon=True)
-    encoder.start()
+    video = VideoOutput(out, fps)
+    driver = FrameDriver(face, [video, *sinks], (size, size), platform=platform, every_frame=True)
     count = 0
     try:
-        with Renderer(face, size, size, platform=platform) as renderer, \
-                tqdm(total=total, unit="frame", disable=not progress, file=sys.stderr, desc="replay") as bar:
-            for _, _, vertices in frames:
-                if failure:
+        with tqdm(total=total, unit="frame", disable=not progress, file=sys.stderr, desc="replay") as bar:
+            for k, t_ns, vertices in frames:
+                if video.failure is not None:
                     break
-                images.put(renderer.render(vertices).copy())
+                driver.push(Frame(k, t_ns, vertices=vertices))
                 count += 1
                 bar.update(1)
     finally:
-        images.put(None)
-        encoder.join()
-        writer.close()
-    if failure:
-        raise FasError(f"{out}: writing the video failed: {failure[0]}")
+        driver.close()  # raises the video's write failure, naming the file
     return count
