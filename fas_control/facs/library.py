@@ -20,9 +20,10 @@ JAW_MIN, JAW_MAX = 0.0, 4.0
 
 # FACS names of the AUs this project ships (issue 3); other numbers are named by the user.
 FACS_NAMES = {
-    1: "Inner Brow Raiser", 2: "Outer Brow Raiser", 4: "Brow Lowerer", 6: "Cheek Raiser",
-    7: "Lid Tightener", 9: "Nose Wrinkler", 10: "Upper Lip Raiser", 12: "Lip Corner Puller",
-    15: "Lip Corner Depressor", 23: "Lip Tightener", 24: "Lip Pressor", 25: "Lips Part",
+    1: "Inner Brow Raiser", 2: "Outer Brow Raiser", 4: "Brow Lowerer", 5: "Upper Lid Raiser", 6: "Cheek Raiser",
+    7: "Lid Tightener", 9: "Nose Wrinkler", 10: "Upper Lip Raiser", 12: "Lip Corner Puller", 14: "Dimpler",
+    15: "Lip Corner Depressor", 16: "Lower Lip Depressor", 17: "Chin Raiser", 20: "Lip Stretcher",
+    23: "Lip Tightener", 24: "Lip Pressor", 25: "Lips Part",
     26: "Jaw Drop", 27: "Mouth Stretch", 43: "Eyes Closed", 45: "Blink", 46: "Wink",
 }
 
