@@ -120,12 +120,52 @@ def _check_library(path: Path, data: dict) -> None:
             muscles = rig_muscle_names(config_path("rigs", f"{rig_name}.toml"))
         except FasError:
             muscles = None   # the rig's own problems are reported when the rig is checked
-    load_library(path, muscle_names=muscles)
+    library = load_library(path, muscle_names=muscles)
+    emotions_path = _emotions_beside(path)
+    if emotions_path is not None:
+        _raise_disagreement(path, emotions_path, library)
 
 
 def _check_emotions(path: Path, data: dict) -> None:
-    from fas_control.facs import load_emotions
+    from fas_control.facs import agreement_errors, load_emotions, load_library
     load_emotions(path)
+    errors = []
+    for library_path in _libraries_beside(path):
+        try:
+            library = load_library(library_path)
+        except FasError:
+            continue   # the library's own problems are reported when the library is checked
+        errors.extend(agreement_errors(path, library))
+    if errors:
+        raise ConfigErrors(errors)
+
+
+# Agreement rule (docs/facs.md): every AU library in `au/` beside an emotions file (configs/au/*.toml
+# beside configs/emotions.toml) has every AU the presets use, so no face drops part of a preset.
+def _libraries_beside(emotions_path: Path) -> list[Path]:
+    folder = emotions_path.parent / "au"
+    return sorted(folder.glob("*.toml")) if folder.is_dir() else []
+
+
+def _emotions_beside(library_path: Path) -> Path | None:
+    candidate = library_path.parent.parent / "emotions.toml"
+    return candidate if library_path.parent.name == "au" and candidate.is_file() else None
+
+
+def _raise_disagreement(library_path: Path, emotions_path: Path, library) -> None:
+    """ConfigError at the library's `rig` line naming each preset AU the library lacks."""
+    from fas_control.facs import lacking_aus, load_emotions
+    try:
+        presets = load_emotions(emotions_path)
+    except FasError:
+        return   # the emotions file's own problems are reported when it is checked
+    lacking = lacking_aus(presets, library)
+    if lacking:
+        numbers = sorted({k.lstrip("LR") for keys in lacking.values() for k in keys}, key=int)
+        users = ", ".join(f"{name} ({'+'.join(keys)})" for name, keys in lacking.items())
+        raise ConfigErrors([ConfigError(library_path, _line_of(library_path, "rig") or None, "au",
+                                        f"has no AU {', '.join(numbers)}, which the presets of {emotions_path} "
+                                        f"use: {users}")])
 
 
 def _check_profile(path: Path, data: dict) -> None:

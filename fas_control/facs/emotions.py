@@ -23,6 +23,29 @@ class Emotions(dict):
         self.path = path
 
 
+def lacking_aus(presets, library: AULibrary) -> dict[str, list[str]]:
+    """Per preset, the AU keys ("14", "R14") whose AU number `library` has no entry for (empty lists left out)."""
+    out = {}
+    for name, aus in presets.items():
+        lacking = [k for k in aus if split_key(k)[1] not in library.aus]
+        if lacking:
+            out[name] = lacking
+    return out
+
+
+def agreement_errors(emotions_path, library: AULibrary) -> list[ConfigError]:
+    """One ConfigError per preset of the emotions file that uses an AU `library` lacks (at the preset's line)."""
+    path = Path(emotions_path)
+    text = path.read_text(encoding="utf-8")
+    line_of = _line_finder(text)
+    errors = []
+    for name, lacking in lacking_aus(load_emotions(path), library).items():
+        errors.append(ConfigError(path, line_of("emotion", name) or line_of(f"emotion.{name}"), f"emotion.{name}",
+                                  f"uses AU {', '.join(lacking)}, which AU library {library.path or library.rig} "
+                                  f"(rig '{library.rig}') lacks; every shipped library must have every preset AU"))
+    return errors
+
+
 def load_emotions(path, library: AULibrary | None = None) -> Emotions:
     """Read emotion presets; with a library, drop (and warn about) AUs it lacks and keep the rest."""
     path = Path(path)
@@ -46,7 +69,7 @@ def load_emotions(path, library: AULibrary | None = None) -> Emotions:
                                       f"emotion.{name}", str(exc)))
             continue
         if library is not None:
-            lacking = [k for k in aus if split_key(k)[1] not in library.aus]
+            lacking = lacking_aus({name: aus}, library).get(name)
             if lacking:
                 message = (f"{path}:{line_of('emotion', name) or line_of(f'emotion.{name}')}: emotion '{name}' "
                            f"uses AU {', '.join(lacking)}, which library '{library.rig}' cannot produce; "
