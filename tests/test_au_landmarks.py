@@ -11,7 +11,8 @@ from fas_control.facs import Resolver, load_emotions, load_library
 from fas_control.state import FaceState
 
 REPO = Path(__file__).resolve().parent.parent
-SHIPPED = [1, 2, 4, 6, 7, 9, 10, 12, 15, 23, 24, 25, 26, 27, 43, 45, 46]
+SHIPPED = [1, 2, 4, 6, 7, 9, 10, 12, 14, 15, 16, 17, 20, 23, 24, 25, 26, 27, 43, 45, 46]
+PRESET_AUS = [1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 17, 20, 23, 24, 25, 26, 27, 43, 45, 46]  # issue 10
 VISIBLE = 0.01  # smallest movement that counts, as a fraction of the distance between the eyes
 
 
@@ -88,9 +89,11 @@ def test_au4_lowers_brows_and_draws_them_together(posed):
     assert gap < rest_gap - VISIBLE * posed.unit
 
 
-def test_au6_raises_cheek_below_eye(posed):
+def test_au6_raises_cheek_and_narrows_the_eye_from_below(posed):
     for s in SIDES:
         assert posed.move("6", f"cheek_{s}")[1] > VISIBLE
+        assert posed.move("6", f"lower_lid_{s}")[1] > VISIBLE / 2      # the lower lid pushed up
+        assert posed.lid_gap("6", s) < posed.lid_gap(None, s) * 0.95
 
 
 @pytest.mark.parametrize("key, closes", [("7", False), ("43", True), ("45", True)])
@@ -102,9 +105,10 @@ def test_lid_aus_narrow_the_eye(posed, key, closes):
             assert gap > rest * 0.15  # a tightened lid is still open
 
 
-def test_au9_raises_skin_beside_nose(posed):
+def test_au9_raises_skin_beside_nose_and_the_upper_lip_centre(posed):
     for s in SIDES:
-        assert posed.move("9", f"nose_ala_{s}")[1] > VISIBLE
+        assert posed.move("9", f"nose_ala_{s}")[1] > 2 * VISIBLE
+    assert posed.move("9", "upper_lip_center")[1] > VISIBLE / 2
 
 
 def test_au10_raises_upper_lip(posed):
@@ -119,12 +123,38 @@ def test_au12_pulls_mouth_corners_up_and_outward(posed):
 
 def test_au15_pulls_mouth_corners_down(posed):
     for s in SIDES:
-        assert posed.move("15", f"mouth_corner_{s}")[1] < -VISIBLE
+        assert posed.move("15", f"mouth_corner_{s}")[1] < -2 * VISIBLE
+
+
+def test_au14_draws_the_corners_back_without_opening_the_mouth(posed):
+    for s in SIDES:
+        corner = posed.move("14", f"mouth_corner_{s}")
+        assert corner[2] < -VISIBLE / 2                      # back into the cheek
+        assert abs(corner[2]) > abs(corner[1])               # back more than up or down
+    assert abs(posed.lip_gap("14") - posed.lip_gap(None)) < VISIBLE * posed.unit
+
+
+def test_au16_lowers_the_lower_lip_more_than_the_upper(posed):
+    lower, upper = posed.move("16", "lower_lip_center")[1], posed.move("16", "upper_lip_center")[1]
+    assert lower < -VISIBLE and lower < upper - VISIBLE
+
+
+def test_au17_pushes_the_chin_up_and_not_the_lower_lip_down(posed):
+    assert posed.move("17", "chin")[1] > VISIBLE
+    assert posed.move("17", "lower_lip_center")[1] > -VISIBLE / 4
+
+
+def test_au20_stretches_the_lips_sideways(posed):
+    assert posed.mouth_width("20") > posed.mouth_width(None) + 2 * VISIBLE * posed.unit
+    for s, outward in (("left", 1.0), ("right", -1.0)):
+        corner = posed.move("20", f"mouth_corner_{s}")
+        assert outward * corner[0] > VISIBLE and abs(corner[0]) > abs(corner[1])  # sideways, not up
 
 
 @pytest.mark.parametrize("key", ["23", "24"])
-def test_au23_24_narrow_the_mouth(posed, key):
+def test_au23_24_narrow_the_mouth_and_keep_it_closed(posed, key):
     assert posed.mouth_width(key) < posed.mouth_width(None) - VISIBLE * posed.unit
+    assert posed.lip_gap(key) < posed.lip_gap(None) + VISIBLE * posed.unit / 2
 
 
 def test_au25_26_27_open_a_lip_gap_in_order(posed):
@@ -150,19 +180,36 @@ def test_l12_moves_only_the_subjects_left_corner(posed):
     assert right_only[1] > VISIBLE and right_only[0] < -VISIBLE
 
 
-def test_happiness_preset_smiles_and_warns_about_nothing(posed):
+def test_emotion_presets_use_only_aus_the_library_has(posed):
     with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        emotions = {k: v for k, v in load_emotions(REPO / "configs" / "emotions.toml").items() if k == "happiness"}
+        warnings.simplefilter("error")   # a MissingAUWarning fails the test
+        emotions = load_emotions(REPO / "configs" / "emotions.toml", posed.library)
+    assert emotions.missing == {}
+
+
+def test_happiness_preset_smiles(posed):
+    emotions = load_emotions(REPO / "configs" / "emotions.toml", posed.library)
     resolver = Resolver(posed.library, posed.deformer.muscle_names, posed.deformer.sides, emotions)
     activations, jaw = resolver.resolve(FaceState(emotions={"happiness": 1.0}))
     happy = np.asarray(posed.deformer.deform(activations, jaw=jaw))
-    corner = posed.face.landmarks["mouth_corner_left"]
-    assert (happy[corner, 1] - posed.rest[corner, 1]) / posed.unit > VISIBLE
+    for s in SIDES:
+        corner = posed.face.landmarks[f"mouth_corner_{s}"]
+        cheek = posed.face.landmarks[f"cheek_{s}"]
+        assert (happy[corner, 1] - posed.rest[corner, 1]) / posed.unit > 3 * VISIBLE
+        assert (happy[cheek, 1] - posed.rest[cheek, 1]) / posed.unit > VISIBLE
 
 
-def test_emotions_missing_aus_match_docs(posed):
-    with pytest.warns(UserWarning):
-        emotions = load_emotions(REPO / "configs" / "emotions.toml", posed.library)
-    assert emotions.missing == {"surprise": ["5"], "fear": ["5", "20"], "anger": ["5"], "disgust": ["16"],
-                                "contempt": ["R14"]}
+@pytest.fixture(scope="module")
+def default_posed():
+    return Posed("default", "default")
+
+
+@pytest.mark.parametrize("number", [1, 2])
+def test_default_au1_au2_use_the_frontalis_sheets(default_posed, number):
+    types = {m.name: m.type for m in default_posed.deformer.rig.muscles}
+    used = default_posed.library.aus[number].muscles
+    assert used and all(types[m] == "sheet" for m in used)
+
+
+def test_default_library_has_every_au_the_presets_need(default_posed):
+    assert set(PRESET_AUS) - {5} <= set(default_posed.library.aus)

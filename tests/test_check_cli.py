@@ -84,3 +84,43 @@ def test_check_runs_as_a_program(tmp_path):
     done = subprocess.run(cmd + ["check", str(path)], capture_output=True, text=True, timeout=60)
     assert done.returncode == 1
     assert done.stdout.count(f"{path}:") == 3 and done.stderr == ""
+
+
+AGREEING_LIBRARY = '''rig = "default"
+[au.12]
+muscles = { zygomatic_major_left = 1.0, zygomatic_major_right = 1.0 }
+[au.14]
+muscles = { buccinator_left = 1.0, buccinator_right = 1.0 }
+'''
+
+
+def _configs(tmp_path, emotions: str, library: str) -> tuple[Path, Path]:
+    """A configs-like folder: emotions.toml beside au/default.toml."""
+    (tmp_path / "au").mkdir()
+    emo, lib = tmp_path / "emotions.toml", tmp_path / "au" / "default.toml"
+    emo.write_text(emotions)
+    lib.write_text(library)
+    return emo, lib
+
+
+def test_emotions_and_libraries_that_agree_pass(tmp_path, capsys):
+    emo, lib = _configs(tmp_path, '[emotion]\nhappy = "12"\ncontempt = "R12A+R14A"\n', AGREEING_LIBRARY)
+    assert main(["check", str(tmp_path)]) == 0
+    assert capsys.readouterr().out.splitlines() == [f"{lib}: ok (au library)", f"{emo}: ok (emotions)"]
+
+
+def test_a_preset_au_missing_from_a_library_fails_check_on_both_files(tmp_path, capsys):
+    emo, lib = _configs(tmp_path, '[emotion]\nhappy = "12"\n# one side\ncontempt = "R12A+R14A"\nsad = "1+15"\n',
+                        AGREEING_LIBRARY)
+    assert main(["check", str(tmp_path)]) == 1
+    out = capsys.readouterr().out.splitlines()
+    assert f"{lib}:1: au: has no AU 1, 15, which the presets of {emo} use: sad (1+15)" in out
+    assert any(line.startswith(f"{emo}:5: emotion.sad: uses AU 1, 15, which AU library {lib} (rig 'default') lacks")
+               for line in out)
+    assert not any("emotion.contempt" in line or "emotion.happy" in line for line in out)
+    assert main(["check", str(emo)]) == 1 and main(["check", str(lib)]) == 1   # either file alone fails too
+
+
+def test_shipped_emotions_agree_with_every_shipped_library(capsys):
+    assert main(["check", str(REPO / "configs" / "emotions.toml")] +
+                [str(p) for p in sorted((REPO / "configs" / "au").glob("*.toml"))]) == 0

@@ -174,6 +174,10 @@ EXPECTED_MUSCLES = {
     "orbicularis_oris": "sphincter_mouth",
     "orbicularis_oculi_left": "sphincter_eye", "orbicularis_oculi_right": "sphincter_eye",
 }
+# muscles added for the EMFACS AUs (face-aus, docs/facs.md)
+EXPECTED_MUSCLES.update({f"{n}_{s}": "linear" for n in ("risorius", "buccinator", "depressor_labii", "mentalis",
+                                                        "orbicularis_orbital") for s in ("left", "right")})
+EXPECTED_MUSCLES.update({f"frontalis_sheet_{p}_{s}": "sheet" for p in ("medial", "lateral") for s in ("left", "right")})
 
 
 @pytest.fixture(scope="module")

@@ -75,9 +75,11 @@ def test_landmarks_sit_where_their_names_say(waters):
 def test_rig_has_the_papers_muscles(waters):
     face, rig = waters
     d = Deformer(face, rig)
-    assert len(d.muscle_names) == 23 and d.muscle_names[0] == "L_Zygomatic_Major"
+    added = {f"{n}_{s}" for n in ("risorius", "buccinator", "depressor_labii", "mentalis") for s in ("left", "right")}
+    assert len(d.muscle_names) == 23 + len(added) and d.muscle_names[0] == "L_Zygomatic_Major"
+    assert added <= set(d.muscle_names)   # linear muscles added for the EMFACS AUs (docs/facs.md)
     types = [m.type for m in d.rig.muscles]
-    assert types.count("linear") == 18 and types.count("sheet") == 2
+    assert types.count("linear") == 18 + len(added) and types.count("sheet") == 2
     assert types.count("sphincter_mouth") == 1 and types.count("sphincter_eye") == 2
     for name, (idx, field) in zip(d.muscle_names, d.unit_displacements()):
         assert len(idx) > 3 and np.abs(field).max() > 0.05, f"{name} moves nothing"
