@@ -176,7 +176,7 @@ EXPECTED_MUSCLES = {
 }
 # muscles added for the EMFACS AUs (face-aus, docs/facs.md)
 EXPECTED_MUSCLES.update({f"{n}_{s}": "linear" for n in ("risorius", "buccinator", "depressor_labii", "mentalis",
-                                                        "orbicularis_orbital") for s in ("left", "right")})
+                                                        "orbicularis_orbital", "procerus") for s in ("left", "right")})
 EXPECTED_MUSCLES.update({f"frontalis_sheet_{p}_{s}": "sheet" for p in ("medial", "lateral") for s in ("left", "right")})
 
 
