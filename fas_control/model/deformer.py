@@ -10,6 +10,7 @@ except ImportError:  # pragma: no cover - other scipy layouts
     _csr_matvec = None
 
 from ..errors import FasError
+from . import eyelid as lid_math
 from . import jaw as jaw_math
 from . import muscles as mm
 
@@ -19,13 +20,41 @@ JAW_RANGE = (0.0, 4.0)
 _FUNCTIONS = {"linear": mm.linear, "sheet": mm.sheet,
               "sphincter_mouth": mm.sphincter_mouth, "sphincter_eye": mm.sphincter_eye}
 _SCALED = {"sheet", "sphincter_mouth", "sphincter_eye"}  # take the rig unit and the smooth margin
+_TURNED = {"eyelid"}  # not linear in the activation: a per-frame step like the jaw (eyelid.py)
+RIGID_PARTS = ("teeth_upper", "teeth_lower", "tongue")  # muscles never move these
+JAW_CARRIED = ("teeth_lower", "tongue")                 # the jaw carries these with weight 1
+
+
+def part_vertices(face, name: str) -> np.ndarray:
+    """Vertex indices of a face part (Face.part_vertices if the face has it), empty if absent."""
+    getter = getattr(face, "part_vertices", None)
+    if getter is not None:
+        try:
+            return np.asarray(getter(name), dtype=np.int64)
+        except (KeyError, ValueError):
+            return np.zeros(0, dtype=np.int64)
+    faces = face.parts.get(name) if getattr(face, "parts", None) else None
+    if faces is None or len(faces) == 0:
+        return np.zeros(0, dtype=np.int64)
+    return np.unique(face.faces[np.asarray(faces, dtype=np.int64)])
+
+
+def rigid_vertices(face) -> np.ndarray:
+    """Vertices that no muscle moves: the teeth, the tongue and any eyeball part."""
+    names = list(RIGID_PARTS) + [n for n in getattr(face, "parts", {}) if n.startswith("eyeball")]
+    found = [part_vertices(face, n) for n in names]
+    return np.unique(np.concatenate(found)) if found else np.zeros(0, dtype=np.int64)
 
 
 def muscle_displacement(muscle, points, a=1.0, variant="smooth", unit=1.0) -> np.ndarray:
     """Displacement (N, 3) of one aligned rig muscle at `points` for activation `a`."""
+    if muscle.type in _TURNED:
+        return np.zeros((len(points), 3))
     kwargs = dict(muscle.params)
     if muscle.type in _SCALED:
         kwargs.update(unit=unit, margin=muscle.margin)
+    elif muscle.type == "linear" and variant == "smooth":
+        kwargs.update(margin=muscle.margin)
     return _FUNCTIONS[muscle.type](points, **kwargs, a=a, variant=variant)
 
 
@@ -43,7 +72,9 @@ class Deformer:
         self.muscle_names = [m.name for m in self.rig.muscles]
         self.sides = {m.name: m.side for m in self.rig.muscles}
         self._index = {name: i for i, name in enumerate(self.muscle_names)}
+        self._rigid = rigid_vertices(face)
         self._setup_jaw()
+        self._setup_eyelids()
         if combine in ("sum", "average"):
             self._setup_basis()
 
@@ -53,6 +84,7 @@ class Deformer:
         out = []
         for m in self.rig.muscles:
             d = muscle_displacement(m, self.rest, 1.0, self.variant, self.rig.unit)
+            d[self._rigid] = 0.0
             idx = np.flatnonzero(np.any(d != 0.0, axis=1))
             out.append((idx, d[idx]))
         return out
@@ -106,14 +138,36 @@ class Deformer:
         if j.below != "mouth_opening":
             corners = _level(corners, lm[j.below], j.up)
             middle = _level(middle[None], lm[j.below], j.up)[0]
-        idx, w = jaw_math.jaw_weights(self.rest, corners, middle, j.up, j.forward, j.margin_length, j.falloff)
+        idx, w = jaw_math.jaw_weights(self.rest, corners, middle, j.up, j.forward, j.margin_length, j.falloff,
+                                      j.lateral_falloff)
         bad = [v for v, _ in j.overrides if v >= len(self.rest)]
         if bad:
             raise FasError(f"{self.rig.path}:{j.line}: jaw: overrides: vertex {bad[0]} out of range "
                            f"0-{len(self.rest) - 1} for face '{self.face.name}'")
         if j.overrides:
             idx, w = jaw_math.apply_overrides(idx, w, j.overrides, len(self.rest))
+        carried = [(int(v), 1.0) for name in JAW_CARRIED for v in part_vertices(self.face, name)]
+        fixed = np.setdiff1d(self._rigid, [v for v, _ in carried])
+        if len(carried) or len(fixed):  # the jaw carries the lower teeth and tongue, never the upper teeth
+            idx, w = jaw_math.apply_overrides(idx, w, carried + [(int(v), 0.0) for v in fixed], len(self.rest))
         self._jaw_index, self._jaw_weight = idx, w
+
+    def _setup_eyelids(self):
+        """Precomputed lid fields of the `eyelid` muscles (rig order), never on rigid or jaw vertices."""
+        self._eyelids = []
+        for i, m in enumerate(self.rig.muscles):
+            if m.type in _TURNED:
+                try:
+                    field = lid_math.build_eyelid(m.name, m.params, self.rest, self.face.faces,
+                                                  self.face.landmarks, self._rigid, self._jaw_index)
+                except FasError as exc:
+                    raise FasError(f"{self.rig.path}:{m.line}: {exc} (face '{self.face.name}')") from None
+                self._eyelids.append((i, field))
+
+    def _turn_lids(self, out, a):
+        for i, field in self._eyelids:
+            if a[i] != 0.0:
+                lid_math.turn_lid(out, field, float(a[i]))
 
     @property
     def jaw_weights(self) -> tuple[np.ndarray, np.ndarray]:
@@ -149,6 +203,7 @@ class Deformer:
         if self.combine == "sum":
             return self._sum(a, jaw)
         out = self._average(a) if self.combine == "average" else self._sequential(a)
+        self._turn_lids(out, a)
         if jaw != 0.0 and self.rig.jaw is not None:
             j = self.rig.jaw
             jaw_math.rotate_jaw(out, self._jaw_index, self._jaw_weight, j.pivot, j.axis, jaw * j.degrees_per_unit)
@@ -160,6 +215,8 @@ class Deformer:
         active = bool(a.any())
         if active:
             _add_product(self.basis, a, out)
+            if self._eyelids:
+                self._turn_lids(out.reshape(-1, 3), a)
         if self.rig.jaw is not None and (active or jaw != 0.0) and len(self._jaw_index):
             p = self._jaw_rest_t.copy()
             if active:
@@ -177,8 +234,10 @@ class Deformer:
     def _sequential(self, a):
         out = self.rest.copy()
         for m, value in zip(self.rig.muscles, a):
-            if value != 0.0:
-                out += muscle_displacement(m, out, value, self.variant, self.rig.unit)
+            if value != 0.0 and m.type not in _TURNED:
+                d = muscle_displacement(m, out, value, self.variant, self.rig.unit)
+                d[self._rigid] = 0.0
+                out += d
         return out
 
     def _average(self, a):

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .muscles import smoothstep
+from .muscles import smootherstep
 
 
 def rotation_matrix(axis, degrees: float) -> np.ndarray:
@@ -24,15 +24,18 @@ def opening_heights(lateral_coords, corners_2d, middle_2d):
     return np.interp(lateral_coords, xs, ys), c0, c1
 
 
-def jaw_weights(points, corners, middle, up, forward, margin, falloff):
+def jaw_weights(points, corners, middle, up, forward, margin, falloff, lateral_falloff=None):
     """Region and weight rule: (indices of jaw vertices, their weights in [0, 1]).
 
     The opening line runs corner - middle - corner in the front plane (lateral, up), flat beyond
-    the corners. A vertex is in the jaw if it lies more than `margin` below that line; its weight
-    rises by a smoothstep from 0 to 1 over `falloff` with the distance to the two rays that run
-    outward from the (margin-lowered) corners, so it is 0 at the corners and continuous
-    everywhere except across the opening between the corners.
+    the corners. A vertex is in the jaw if it lies more than `margin` below that line. Its weight
+    is a C2 ramp (smootherstep) of its scaled distance to the two rays that run outward from the
+    (margin-lowered) corners: depth below a ray over `falloff`, and between the corners the
+    offset from the corner with its lateral part over `lateral_falloff` (default `falloff`; a
+    shorter one lets the lower lip drop nearly whole, a rounded opening rather than a V). 0 at the
+    corners, continuous everywhere except across the opening between the corners.
     """
+    lateral_falloff = falloff if lateral_falloff is None else lateral_falloff
     up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
     forward = np.asarray(forward, dtype=np.float64)
     forward = forward - (forward @ up) * up
@@ -46,9 +49,11 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff):
     below = p2[:, 1] < heights - margin
     c0 = c0 - [0.0, margin]
     c1 = c1 - [0.0, margin]
-    to_ray0 = np.where(p2[:, 0] < c0[0], np.abs(p2[:, 1] - c0[1]), np.hypot(*(p2 - c0).T))
-    to_ray1 = np.where(p2[:, 0] > c1[0], np.abs(p2[:, 1] - c1[1]), np.hypot(*(p2 - c1).T))
-    weight = smoothstep(np.minimum(to_ray0, to_ray1) / falloff)
+    scale = np.array([lateral_falloff, falloff])
+    depth0, depth1 = np.abs(p2[:, 1] - c0[1]) / falloff, np.abs(p2[:, 1] - c1[1]) / falloff
+    to_ray0 = np.where(p2[:, 0] < c0[0], depth0, np.hypot(*((p2 - c0) / scale).T))
+    to_ray1 = np.where(p2[:, 0] > c1[0], depth1, np.hypot(*((p2 - c1) / scale).T))
+    weight = smootherstep(np.minimum(to_ray0, to_ray1))
     index = np.flatnonzero(below & (weight > 0))
     return index, weight[index]
 

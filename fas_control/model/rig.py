@@ -3,17 +3,19 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from ..configfile import parse_toml
 from ..errors import ConfigError, ConfigErrors, FasError
+from .rig_types import DEFAULT_MARGIN, Jaw, Muscle, PointRef
 
-MUSCLE_TYPES = ("linear", "sheet", "sphincter_mouth", "sphincter_eye")
+__all__ = ["Jaw", "Muscle", "PointRef", "Rig", "load_rig", "parse_rig", "umeyama"]
+
+MUSCLE_TYPES = ("linear", "sheet", "sphincter_mouth", "sphincter_eye", "eyelid")
 SIDES = ("left", "right", "centre")
-DEFAULT_MARGIN = 0.1
 
 # Per muscle type: required fields, optional fields with defaults, and which fields are
 # points (go through the full transform), vectors (rotation only) and lengths (scaled).
@@ -22,58 +24,22 @@ _REQUIRED = {
     "sheet": ("attachment", "insertion", "length", "width"),
     "sphincter_mouth": ("centre", "major_axis", "semi_major", "semi_minor", "bulge"),
     "sphincter_eye": ("centre", "major_axis", "semi_major", "semi_minor", "bulge"),
+    "eyelid": ("centre", "corners", "upper", "lower"),
 }
 _OPTIONAL = {
     "linear": {},
     "sheet": {"strength": 1.0},
     "sphincter_mouth": {"normal": (0.0, 0.0, 1.0)},
     "sphincter_eye": {"normal": (0.0, 0.0, 1.0)},
+    "eyelid": {"axis": (1.0, 0.0, 0.0), "forward": (0.0, 0.0, 1.0), "direction": "close",
+               "degrees": 10.0, "reach": 1.0},
 }
 POINT_FIELDS = {"head", "tail", "centre", "attachment", "insertion", "pivot"}
 VECTOR_FIELDS = {"major_axis", "normal", "axis", "up", "forward"}
 LENGTH_FIELDS = {"fall_start", "fall_end", "length", "width", "semi_major", "semi_minor",
-                 "margin_length", "falloff"}
+                 "margin_length", "falloff", "reach", "lateral_falloff"}
 _JAW_FIELDS = {"pivot", "axis", "up", "forward", "degrees_per_unit", "region", "weight", "overrides"}
 _TOP_FIELDS = {"name", "scale", "landmarks", "muscle", "jaw", "linear_from", "description"}
-
-
-@dataclass(frozen=True)
-class PointRef:
-    """A rig point: `offset` from a landmark (or the mean of several), or the position `offset` if landmark is None."""
-
-    landmark: str | tuple[str, ...] | None
-    offset: np.ndarray
-
-
-@dataclass
-class Muscle:
-    """One muscle: type-specific `params` (points are PointRef before alignment, arrays after)."""
-
-    name: str
-    type: str
-    side: str
-    params: dict
-    margin: float = DEFAULT_MARGIN
-    line: int = 0
-    field_lines: dict = field(default_factory=dict)
-
-
-@dataclass
-class Jaw:
-    """Jaw rotation and its region/weight rule (lengths in rig units before alignment)."""
-
-    pivot: object
-    axis: np.ndarray
-    up: np.ndarray
-    forward: np.ndarray
-    degrees_per_unit: float
-    below: str
-    margin_length: float
-    corners: tuple[str, str]
-    middle: tuple[str, ...]
-    falloff: float
-    overrides: list[tuple[int, float]]
-    line: int = 0
 
 
 @dataclass
@@ -140,7 +106,8 @@ class Rig:
         jaw = None
         if self.jaw is not None:
             jaw = replace(self.jaw, **{k: value(k, getattr(self.jaw, k)) for k in
-                                       ("pivot", "axis", "up", "forward", "margin_length", "falloff")})
+                                       ("pivot", "axis", "up", "forward", "margin_length", "falloff",
+                                        "lateral_falloff") if getattr(self.jaw, k) is not None})
         return replace(self, muscles=muscles, jaw=jaw, landmarks=landmarks,
                        scale=self.scale * scale if not self.aligned else self.scale,
                        unit=(self.unit * scale) if unit is None else unit,
@@ -374,6 +341,8 @@ def _muscle(raw, index, lines: _Lines, check: _Checker, seen: set):
             elif params["length"] < l * (1 - 1e-9):
                 check.error(at("length"), where("length"),
                             f"must be at least the attachment-insertion distance {l:.4g}")
+    elif mtype == "eyelid":
+        _eyelid_params(raw, params, get, at, where, check)
     else:
         if "centre" in raw:
             params["centre"] = check.point(raw["centre"], at("centre"), where("centre"))
@@ -392,6 +361,33 @@ def _muscle(raw, index, lines: _Lines, check: _Checker, seen: set):
     if len(check.errors) > n_errors:
         return None
     return Muscle(name, mtype, side, params, margin, start, {k: at(k) for k in raw})
+
+
+def _eyelid_params(raw, params, get, at, where, check):
+    """Fields of an `eyelid` muscle (fas_control/model/eyelid.py)."""
+    if "centre" in raw:
+        params["centre"] = check.point(raw["centre"], at("centre"), where("centre"))
+    corners = raw.get("corners")
+    if "corners" in raw:
+        if isinstance(corners, list) and len(corners) == 2 and all(isinstance(c, str) and c for c in corners):
+            params["corners"] = tuple(corners)
+        else:
+            check.error(at("corners"), where("corners"), "must be two landmark names [inner, outer]")
+    for key in ("upper", "lower"):
+        if key in raw:
+            if isinstance(raw[key], str) and raw[key]:
+                params[key] = raw[key]
+            else:
+                check.error(at(key), where(key), "must be a landmark name")
+    for key in ("axis", "forward"):
+        params[key] = check.vector(list(get(key)) if isinstance(get(key), (list, tuple)) else get(key),
+                                   at(key), where(key))
+    direction = get("direction")
+    if direction not in ("close", "raise"):
+        check.error(at("direction"), where("direction"), f"must be \"close\" or \"raise\", not {direction!r}")
+    params["direction"] = direction
+    params["degrees"] = check.number(get("degrees"), at("degrees"), where("degrees"), 0, 45)
+    params["reach"] = check.number(get("reach"), at("reach"), where("reach"), low=0, low_open=True)
 
 
 def _jaw(raw, lines: _Lines, check: _Checker):
@@ -421,8 +417,10 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         if not isinstance(below, str):
             check.error(at("region"), "jaw: region.below", "must be \"mouth_opening\" or a landmark name")
         margin = check.number(region.get("margin", 0.0), at("region"), "jaw: region.margin", low=0)
-    if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle"}:
-        check.error(at("weight"), "jaw: weight", "must be { corners = [NAME, NAME], falloff = NUMBER, middle = [NAME, ...] }")
+    lateral = None
+    if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle", "lateral_falloff"}:
+        check.error(at("weight"), "jaw: weight", "must be { corners = [NAME, NAME], falloff = NUMBER, "
+                    "lateral_falloff = NUMBER, middle = [NAME, ...] }")
     else:
         corners = weight.get("corners", ["mouth_corner_left", "mouth_corner_right"])
         if not (isinstance(corners, list) and len(corners) == 2 and all(isinstance(c, str) for c in corners)):
@@ -431,6 +429,9 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         if not (isinstance(middle, list) and all(isinstance(c, str) for c in middle)):
             check.error(at("weight"), "jaw: weight.middle", "must be a list of landmark names")
         falloff = check.number(weight.get("falloff", 1.5), at("weight"), "jaw: weight.falloff", low=0, low_open=True)
+        if "lateral_falloff" in weight:
+            lateral = check.number(weight["lateral_falloff"], at("weight"), "jaw: weight.lateral_falloff",
+                                   low=0, low_open=True)
     overrides = []
     raw_over = raw.get("overrides", [])
     if not isinstance(raw_over, list):
@@ -447,7 +448,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
     if len(check.errors) > n_errors:
         return None
     return Jaw(pivot, vectors["axis"], vectors["up"], vectors["forward"], dpu, below, margin,
-               tuple(corners), tuple(middle), falloff, overrides, start)
+               tuple(corners), tuple(middle), falloff, overrides, start, lateral)
 
 
 def parse_rig(text: str, path: str = "<rig>") -> Rig:

@@ -7,7 +7,7 @@ import numpy as np
 
 from ...errors import FasError
 from ..face import Face
-from ..rig import Muscle, PointRef
+from ..rig_types import Muscle, PointRef
 
 TRIANGLE_MARKER = 1000
 

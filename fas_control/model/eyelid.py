@@ -1,0 +1,185 @@
+"""Eyelid mechanism: the upper-lid skin turns about a horizontal axis through the eyeball centre.
+
+Each lid vertex turns by its own angle, so the margin slides over the eyeball sphere. Closing
+(`direction = "close"`, closure c = min(a, 1)): the margin at each lateral position s between the
+corners turns down by c times the angle between it and the lower margin at the same s (measured
+per frame from the current positions, so a squint first and a blink after still meet and never
+cross), and its distance from the axis blends toward the lower margin's; at c = 1 the two
+margins meet along a curve between the corners. Above the margin the turn fades (C2) to 0 over
+`reach` (at the lid crease / brow), and it is blurred laterally in proportion to the height
+above the margin, so the fade to 0 at the corners is smooth. Raising (`direction = "raise"`):
+the same field turns the lid up by a * `degrees` at the middle, proportional to the closure
+profile, limited so the skin above the margin never folds. Not linear in the activation, so the
+deformer applies it after the muscles, in every combine mode, on the lid vertices only.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from ..errors import FasError
+from .muscles import smootherstep
+
+DIRECTIONS = ("close", "raise")
+BLUR = 1.0            # lateral blur half-width per unit height above the margin
+QUADRATURE = 15       # samples of the lateral blur
+FADE_SLOPE = 1.875    # max |d/dt| of 1 - smootherstep(t)
+RAISE_SAFETY = 0.6    # the raise turn stays below this fraction of the fold limit
+
+
+@dataclass
+class EyelidField:
+    """Precomputed per face: the lid vertices, the margin chains and the turn weights."""
+
+    name: str
+    direction: str
+    index: np.ndarray          # lid vertices (k,)
+    centre: np.ndarray
+    frame: np.ndarray          # (3, 3): rows = axis (lateral), up, forward
+    upper: np.ndarray          # upper margin chain vertices (K,), corner to corner
+    lower: np.ndarray          # lower margin chain vertices (L,)
+    lower_at_upper: sp.csr_matrix  # (K, L): lower chain interpolated at the upper chain's lateral s
+    weights: sp.csr_matrix     # (k, K): fade and blur of the margin samples onto the lid vertices
+    raise_turn: np.ndarray     # (k,) radians at activation 1 (raise only)
+    raise_limit: float         # largest safe raise turn at the margin (radians)
+
+
+def _polar(points, centre, frame):
+    rel = (points - centre) @ frame.T
+    return rel[:, 0], np.arctan2(rel[:, 1], rel[:, 2]), np.hypot(rel[:, 1], rel[:, 2])
+
+
+def _hat_matrix(s_query, s_nodes):
+    """Sparse (len(s_query), len(s_nodes)) linear-interpolation weights, clamped at the ends."""
+    n = len(s_nodes)
+    s = np.clip(s_query, s_nodes[0], s_nodes[-1])
+    j = np.clip(np.searchsorted(s_nodes, s, side="right") - 1, 0, n - 2)
+    span = s_nodes[j + 1] - s_nodes[j]
+    t = np.where(span > 0, (s - s_nodes[j]) / np.where(span > 0, span, 1.0), 0.0)
+    rows = np.repeat(np.arange(len(s)), 2)
+    cols = np.column_stack([j, j + 1]).ravel()
+    vals = np.column_stack([1.0 - t, t]).ravel()
+    return sp.csr_matrix((vals, (rows, cols)), shape=(len(s), n))
+
+
+def boundary_graph(faces, n_vertices):
+    """Sparse symmetric graph of the mesh's boundary edges (edges used by one triangle)."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    uniq, counts = np.unique(edges, axis=0, return_counts=True)
+    b = uniq[counts == 1]
+    g = sp.coo_matrix((np.ones(len(b)), (b[:, 0], b[:, 1])), shape=(n_vertices, n_vertices))
+    return (g + g.T).tocsr(), np.unique(b)
+
+
+def boundary_chain(graph, vertices, start, end, avoid):
+    """Boundary path start -> end that avoids vertex `avoid` (weighted by edge length)."""
+    g = graph.tocoo()
+    keep = (g.row != avoid) & (g.col != avoid)
+    lengths = np.linalg.norm(vertices[g.row[keep]] - vertices[g.col[keep]], axis=1)
+    w = sp.csr_matrix((lengths, (g.row[keep], g.col[keep])), shape=graph.shape)
+    dist, pred = dijkstra(w, indices=start, return_predecessors=True)
+    if not np.isfinite(dist[end]):
+        return None
+    path = [end]
+    while path[-1] != start:
+        path.append(int(pred[path[-1]]))
+    return np.array(path[::-1])
+
+
+def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index=()):
+    """An EyelidField for one aligned `eyelid` muscle on a face (`exclude`: vertices never moved)."""
+    centre = np.asarray(params["centre"], dtype=np.float64)
+    axis = np.asarray(params["axis"], dtype=np.float64)
+    forward = np.asarray(params.get("forward", (0.0, 0.0, 1.0)), dtype=np.float64)
+    axis = axis / np.linalg.norm(axis)
+    up = np.cross(forward, axis)
+    up /= np.linalg.norm(up)
+    forward = np.cross(axis, up)
+    frame = np.stack([axis, up, forward])
+    graph, on_boundary = boundary_graph(faces, len(vertices))
+    if len(on_boundary) == 0:
+        raise FasError(f"muscle '{name}': the face has no openings, so there is no lid margin")
+    bpos = vertices[on_boundary]
+    inner_lm, outer_lm = params["corners"]
+    snap = {}
+    for key in (inner_lm, outer_lm, params["upper"], params["lower"]):
+        if key not in landmarks:
+            raise FasError(f"muscle '{name}': the face lacks landmark '{key}'")
+        snap[key] = int(on_boundary[np.argmin(np.linalg.norm(bpos - vertices[landmarks[key]], axis=1))])
+    width = np.linalg.norm(vertices[snap[inner_lm]] - vertices[snap[outer_lm]])
+    for key in snap:
+        if np.linalg.norm(vertices[snap[key]] - vertices[landmarks[key]]) > 0.25 * width:
+            raise FasError(f"muscle '{name}': landmark '{key}' is not on a mesh opening (no lid margin there)")
+    upper = boundary_chain(graph, vertices, snap[inner_lm], snap[outer_lm], snap[params["lower"]])
+    lower = boundary_chain(graph, vertices, snap[inner_lm], snap[outer_lm], snap[params["upper"]])
+    if upper is None or lower is None or snap[params["upper"]] not in upper:
+        raise FasError(f"muscle '{name}': no eye opening runs from '{inner_lm}' over '{params['upper']}' "
+                       f"to '{outer_lm}'")
+    s_all, phi_all, rho_all = _polar(vertices, centre, frame)
+    order_u = np.argsort(s_all[upper], kind="stable")
+    upper = upper[order_u]
+    lower = lower[np.argsort(s_all[lower], kind="stable")]
+    s_u, phi_u, rho_u = s_all[upper], phi_all[upper], rho_all[upper]
+    if np.any(np.diff(s_u) <= 0) or np.any(np.diff(s_all[lower]) <= 0):
+        raise FasError(f"muscle '{name}': the lid margins are not single-valued along the axis")
+    lower_at_upper = _hat_matrix(s_u, s_all[lower])
+    rho_mean = float(rho_u.mean())
+    reach = float(params["reach"]) / rho_mean       # angular reach above the margin
+    # lid vertices: above the upper margin, within reach, near the eye laterally and radially
+    height = phi_all - np.interp(s_all, s_u, phi_u)
+    lateral_pad = BLUR * reach * rho_mean
+    rho_ref = np.interp(s_all, s_u, rho_u)
+    cand = ((height >= 0.0) & (height < reach) & (s_all > s_u[0] - lateral_pad) & (s_all < s_u[-1] + lateral_pad)
+            & (np.abs(rho_all - rho_ref) < 0.5 * rho_mean) & (phi_all < 0.5 * np.pi))
+    cand[list(exclude)] = False
+    cand[list(jaw_index)] = False
+    cand[lower] = False
+    cand[upper] = True
+    index = np.flatnonzero(cand)
+    h = np.clip(height[index], 0.0, None)
+    h[np.isin(index, upper)] = 0.0
+    fade = 1.0 - smootherstep(h / reach)
+    xi = np.linspace(-1.0, 1.0, QUADRATURE)
+    s_q = s_all[index][:, None] + BLUR * (h * rho_mean)[:, None] * xi[None, :]
+    hats = _hat_matrix(s_q.ravel(), s_u)
+    rows = np.repeat(np.arange(len(index)), QUADRATURE)
+    gather = sp.csr_matrix((np.repeat(fade, QUADRATURE) / QUADRATURE, (rows, np.arange(len(rows)))),
+                           shape=(len(index), len(rows)))
+    weights = sp.csr_matrix(gather @ hats)
+    closure = np.clip(phi_u - lower_at_upper @ phi_all[lower], 0.0, None)
+    profile = closure / closure.max() if closure.max() > 0 else closure
+    direction = params.get("direction", "close")
+    raise_turn = np.radians(float(params.get("degrees", 0.0))) * (weights @ profile)
+    raise_limit = RAISE_SAFETY * reach / FADE_SLOPE
+    return EyelidField(name, direction, index, centre, frame, upper, lower, lower_at_upper, weights,
+                       raise_turn, raise_limit)
+
+
+def turn_lid(positions, field: EyelidField, a: float) -> None:
+    """Apply one eyelid at activation `a` to `positions` (N, 3) in place."""
+    if a == 0.0 or len(field.index) == 0:
+        return
+    if field.direction == "close":
+        c = min(a, 1.0)
+        _, phi_u, rho_u = _polar(positions[field.upper], field.centre, field.frame)
+        _, phi_l, rho_l = _polar(positions[field.lower], field.centre, field.frame)
+        gap = np.clip(phi_u - field.lower_at_upper @ phi_l, 0.0, None)
+        turn = -c * (field.weights @ gap)
+        grow = c * (field.weights @ (field.lower_at_upper @ rho_l - rho_u))
+    else:
+        peak = float(field.raise_turn.max()) if len(field.raise_turn) else 0.0
+        turn = field.raise_turn * (min(a, field.raise_limit / peak) if peak > 0 else 0.0)
+        grow = None
+    rel = (positions[field.index] - field.centre) @ field.frame.T
+    y, z = rel[:, 1], rel[:, 2]
+    cos, sin = np.cos(turn), np.sin(turn)
+    y2, z2 = cos * y + sin * z, cos * z - sin * y   # turn by `turn` from forward toward up
+    if grow is not None:
+        rho = np.hypot(y, z)
+        scale = np.where(rho > 0, (rho + grow) / np.where(rho > 0, rho, 1.0), 1.0)
+        y2, z2 = y2 * scale, z2 * scale
+    rel[:, 1], rel[:, 2] = y2, z2
+    positions[field.index] = field.centre + rel @ field.frame
