@@ -11,7 +11,7 @@ from fas_control.facs import Resolver, load_emotions, load_library
 from fas_control.state import FaceState
 
 REPO = Path(__file__).resolve().parent.parent
-SHIPPED = [1, 2, 4, 6, 7, 9, 10, 12, 14, 15, 16, 17, 20, 23, 24, 25, 26, 27, 43, 45, 46]
+SHIPPED = [1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 17, 20, 23, 24, 25, 26, 27, 43, 45, 46]
 PRESET_AUS = [1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 17, 20, 23, 24, 25, 26, 27, 43, 45, 46]  # issue 10
 VISIBLE = 0.01  # smallest movement that counts, as a fraction of the distance between the eyes
 
@@ -105,6 +105,13 @@ def test_lid_aus_narrow_the_eye(posed, key, closes):
             assert gap > rest * 0.15  # a tightened lid is still open
 
 
+def test_au5_raises_the_upper_lid_and_widens_the_eye(posed):
+    for s in SIDES:
+        assert posed.move("5", f"upper_lid_{s}")[1] > VISIBLE
+        assert posed.lid_gap("5", s) > posed.lid_gap(None, s) * 1.1
+        assert abs(posed.move("5", f"lower_lid_{s}")[1]) < VISIBLE / 2   # the lower lid stays
+
+
 def test_au9_raises_skin_beside_nose_and_the_upper_lip_centre(posed):
     for s in SIDES:
         assert posed.move("9", f"nose_ala_{s}")[1] > 2 * VISIBLE
@@ -162,6 +169,12 @@ def test_au25_26_27_open_a_lip_gap_in_order(posed):
     assert g25 > rest + VISIBLE * posed.unit
     assert g26 > g25 + VISIBLE * posed.unit
     assert g27 > g26
+
+
+def test_au25_parts_with_little_jaw_26_moderate_27_near_the_top(posed):
+    from fas_control.facs import JAW_MAX
+    j25, j26, j27 = (posed.library.aus[n].jaw for n in (25, 26, 27))
+    assert j25 <= 0.25 * JAW_MAX and 0.4 * JAW_MAX <= j26 <= 0.75 * JAW_MAX and j27 >= 0.9 * JAW_MAX
 
 
 def test_au46_closes_one_eye_only(posed):

@@ -178,6 +178,7 @@ EXPECTED_MUSCLES = {
 EXPECTED_MUSCLES.update({f"{n}_{s}": "linear" for n in ("risorius", "buccinator", "depressor_labii", "mentalis",
                                                         "orbicularis_orbital", "procerus") for s in ("left", "right")})
 EXPECTED_MUSCLES.update({f"frontalis_sheet_{p}_{s}": "sheet" for p in ("medial", "lateral") for s in ("left", "right")})
+EXPECTED_MUSCLES.update({f"{n}_{s}": "eyelid" for n in ("eyelid_close", "levator_palpebrae") for s in ("left", "right")})
 
 
 @pytest.fixture(scope="module")
