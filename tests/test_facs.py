@@ -110,7 +110,7 @@ def test_shipped_emotions_file_parses():
     emotions = load_emotions(REPO / "configs" / "emotions.toml")
     assert emotions["happiness"] == {"6": 1.0, "12": 1.0}
     assert emotions["surprise"] == {"1": 1.0, "2": 1.0, "5": 0.4, "26": 1.0}
-    assert emotions["contempt"] == {"R12": 0.2, "R14": 0.2}
+    assert emotions["contempt"] == {"R12": 0.6, "R14": 0.8}
     assert set(emotions) == {"happiness", "sadness", "surprise", "fear", "anger", "disgust", "contempt"}
 
 
@@ -180,7 +180,7 @@ def test_load_emotions_warns_about_and_drops_missing_aus(library):
     assert emotions["happiness"] == {"12": 1.0}
     assert emotions.missing["surprise"] == ["2", "5"]
     assert emotions["surprise"] == {"1": 1.0, "26": 1.0}
-    assert emotions.missing["contempt"] == ["R14"] and emotions["contempt"] == {"R12": 0.2}
+    assert emotions.missing["contempt"] == ["R14"] and emotions["contempt"] == {"R12": 0.6}
 
 
 def test_load_emotions_rejects_bad_expression_with_line(tmp_path):
