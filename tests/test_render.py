@@ -248,21 +248,21 @@ def test_lean_shader_matches_pyrender_pbr(face):
 
     with Renderer(face, SIZE, SIZE, lean_shader=False) as full:
         reference = full.render()
-    with Renderer(face, SIZE, SIZE, lean_shader=True) as lean:
+    with Renderer(face, SIZE, SIZE, lean_shader=True, shading="pbr") as lean:
         image = lean.render()
     assert np.abs(reference.astype(int) - image).mean() < 1.0
 
 
 def test_lean_path_matches_pyrender_pbr_on_the_default_face(default_face):
-    """Our GL path (per-vertex or per-pixel BRDF, backdrop for the static parts) against pyrender's
-    shaders, on the real face: lips, eyes and mouth bag included."""
+    """Our GL path with shading="pbr" (per-vertex or per-pixel BRDF, backdrop for the static parts)
+    against pyrender's shaders, on the real face: lips, eyes and mouth bag included."""
     from fas_control.render import Renderer
 
     size = 192
     with Renderer(default_face, size, size, lean_shader=False) as full:
         reference = full.render()
     for lighting in ("vertex", "pixel"):
-        with Renderer(default_face, size, size, lighting=lighting) as lean:
+        with Renderer(default_face, size, size, lighting=lighting, shading="pbr") as lean:
             image = lean.render()
         assert np.abs(reference.astype(int) - image).mean() < 1.0, lighting
 

@@ -19,8 +19,14 @@ import numpy as np
 
 LIGHTING = ("vertex", "pixel")
 
-# The metallic-roughness BRDF of the earlier lean fragment shader (GGX + Smith + Schlick,
-# directional lights, pyrender's conventions), as a function either stage can call.
+SHADINGS = ("skin", "pbr")
+
+# The lighting, as a function either stage can call. "pbr" (no SKIN_SHADING): the metallic-roughness
+# BRDF of pyrender's shaders (GGX + Smith + Schlick, directional lights), one material per mesh.
+# "skin" (SKIN_SHADING): the same specular lobe with a per-vertex material (roughness, specular,
+# scatter, direct light) and a wrapped diffuse whose wrap is widest in red, so light bleeds past
+# the terminator warm red as it does through skin (a cheap subsurface look); wet parts (lips,
+# tongue, eyes) get a low roughness and a high specular.
 _SHADE = """
 uniform vec3 light_direction[N_LIGHTS];  // the way each light travels, unit
 uniform vec3 light_radiance[N_LIGHTS];   // colour * intensity
@@ -30,16 +36,25 @@ uniform vec4 base_color_factor;
 uniform float metallic_factor;
 uniform float roughness_factor;
 const float PI = 3.141592653589793;
+const vec3 SCATTER_WRAP = vec3(0.60, 0.26, 0.16);  // diffuse wrap per channel at scatter 1
 
-vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier)
+vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier, vec4 material)
 {
     vec4 base = base_color_factor * color_multiplier;
+#ifdef SKIN_SHADING
+    float roughness = clamp(material.x, 0.04, 1.0);
+    vec3 c_diff = base.rgb * 0.96;
+    vec3 f0 = vec3(0.04 * material.y);
+    vec3 wrap = material.z * SCATTER_WRAP;
+    vec3 direct = vec3(material.w);
+#else
     float roughness = clamp(roughness_factor, 0.04, 1.0);
     float metallic = clamp(metallic_factor, 0.0, 1.0);
-    float a2 = roughness * roughness * roughness * roughness;
-    float k = (roughness + 1.0) * (roughness + 1.0) / 8.0;
     vec3 c_diff = base.rgb * 0.96 * (1.0 - metallic);
     vec3 f0 = mix(vec3(0.04), base.rgb, metallic);
+#endif
+    float a2 = roughness * roughness * roughness * roughness;
+    float k = (roughness + 1.0) * (roughness + 1.0) / 8.0;
     vec3 n = normal * inversesqrt(max(dot(normal, normal), 1e-30));  // area sums: not unit
     vec3 v = normalize(cam_pos - position);
     float nv = clamp(abs(dot(n, v)), 0.001, 1.0);
@@ -48,7 +63,8 @@ vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier)
     for (int i = 0; i < N_LIGHTS; i++) {
         vec3 l = -light_direction[i];
         vec3 h = normalize(l + v);
-        float nl = clamp(dot(n, l), 0.001, 1.0);
+        float nl_signed = dot(n, l);
+        float nl = clamp(nl_signed, 0.001, 1.0);
         float nh = clamp(dot(n, h), 0.0, 1.0);
         float vh = clamp(dot(v, h), 0.0, 1.0);
         float m = 1.0 - vh;
@@ -57,8 +73,14 @@ vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier)
         float d = nh * nh * (a2 - 1.0) + 1.0;
         float distribution = a2 / (PI * d * d);
         float g = g_view * nl / (nl * (1.0 - k) + k);
-        vec3 brdf = (1.0 - fresnel) * c_diff / PI + fresnel * g * distribution / (4.0 * nl * nv + 0.001);
-        color += nl * light_radiance[i] * brdf;
+        vec3 specular = fresnel * g * distribution / (4.0 * nl * nv + 0.001);
+#ifdef SKIN_SHADING
+        vec3 diffuse = clamp((vec3(nl_signed) + wrap) / (1.0 + wrap), 0.0, 1.0);
+        color += direct * light_radiance[i] * ((1.0 - fresnel) * c_diff / PI * diffuse
+                                               + specular * (nl_signed > 0.0 ? nl : 0.0));
+#else
+        color += nl * light_radiance[i] * ((1.0 - fresnel) * c_diff / PI + specular);
+#endif
     }
     return clamp(pow(color, vec3(1.0 / 2.2)), 0.0, 1.0);
 }
@@ -68,24 +90,35 @@ VERTEX_SHADER = """
 layout(location = 0) in vec3 position;  // world space: every mesh of the face scene sits at identity
 layout(location = 1) in vec3 normal;
 layout(location = 2) in vec4 color_0;
+layout(location = 3) in vec4 material;  // (roughness, specular, scatter, direct light): skin shading
 uniform mat4 PV;
+#ifdef DEPTH_PUSH
+uniform float depth_push;  // move the depth (not the pixel) this far away from the camera
+#endif
 #ifdef PER_VERTEX
 out vec3 frag_rgb;
 #else
 out vec3 frag_position;
 out vec3 frag_normal;
 out vec4 frag_multiplier;
+out vec4 frag_material;
 #endif
 
 void main()
 {
+#ifdef DEPTH_PUSH
+    vec3 ray = position - cam_pos;
+    gl_Position = PV * vec4(cam_pos + ray * (1.0 + depth_push * inversesqrt(dot(ray, ray))), 1.0);
+#else
     gl_Position = PV * vec4(position, 1.0);
+#endif
 #ifdef PER_VERTEX
-    frag_rgb = shade(position, normal, color_0);
+    frag_rgb = shade(position, normal, color_0, material);
 #else
     frag_position = position;
     frag_normal = normal;
     frag_multiplier = color_0;
+    frag_material = material;
 #endif
 }
 """
@@ -99,16 +132,25 @@ void main() { frag_color = vec4(frag_rgb, 1.0); }
 in vec3 frag_position;
 in vec3 frag_normal;
 in vec4 frag_multiplier;
-void main() { frag_color = vec4(shade(frag_position, frag_normal, frag_multiplier), 1.0); }
+in vec4 frag_material;
+void main() { frag_color = vec4(shade(frag_position, frag_normal, frag_multiplier, frag_material), 1.0); }
 #endif
 """
 
 
-def shader_sources(lighting: str, n_lights: int) -> tuple[str, str]:
-    """(vertex, fragment) GLSL 330 sources; the BRDF goes into the stage that lights."""
+def shader_sources(lighting: str, n_lights: int, shading: str = "skin",
+                   depth_push: bool = False) -> tuple[str, str]:
+    """(vertex, fragment) GLSL 330 sources; the BRDF goes into the stage that lights; `depth_push`
+    adds the uniform that draws a mesh further back in depth than it is."""
     if lighting not in LIGHTING:
         raise ValueError(f"lighting must be one of {', '.join(LIGHTING)}, not {lighting!r}")
+    if shading not in SHADINGS:
+        raise ValueError(f"shading must be one of {', '.join(SHADINGS)}, not {shading!r}")
     head = f"#version 330 core\n#define N_LIGHTS {max(1, int(n_lights))}\n"
+    if shading == "skin":
+        head += "#define SKIN_SHADING 1\n"
+    if depth_push:
+        head += "#define DEPTH_PUSH 1\n"
     if lighting == "vertex":
         head += "#define PER_VERTEX 1\n"
         return head + _SHADE + VERTEX_SHADER, head + FRAGMENT_SHADER
@@ -122,14 +164,18 @@ def cache_friendly_order(faces: np.ndarray) -> np.ndarray:
     return np.argsort(faces.min(axis=1), kind="stable")
 
 
-class _Mesh:
-    """VAO + position/normal VBO (dynamic or static) + colour VBO + index buffer of one mesh."""
+DEFAULT_MATERIAL = (0.55, 0.70, 1.0, 1.0)  # a mesh without per-vertex materials: skin (scene.SKIN_MATERIAL)
 
-    def __init__(self, GL, vertices, normals, colors, faces, dynamic: bool):
+
+class _Mesh:
+    """VAO + position/normal VBO (dynamic or static) + colour VBO + material VBO + index buffer."""
+
+    def __init__(self, GL, vertices, normals, colors, faces, dynamic: bool, materials=None):
         self.n_vertices, self.count = len(vertices), int(np.asarray(faces).size)
         self.has_colors = colors is not None
+        self.has_materials = materials is not None
         self.vao = GL.glGenVertexArrays(1)
-        self.buffers = list(GL.glGenBuffers(3 if self.has_colors else 2))
+        self.buffers = list(GL.glGenBuffers(2 + self.has_colors + self.has_materials))
         GL.glBindVertexArray(self.vao)
         # positions then normals in one buffer (not interleaved): one glBufferSubData of a
         # contiguous (2N, 3) float32 array per frame
@@ -149,6 +195,12 @@ class _Mesh:
             GL.glBufferData(GL.GL_ARRAY_BUFFER, rgba.nbytes, rgba, GL.GL_STATIC_DRAW)
             GL.glEnableVertexAttribArray(2)
             GL.glVertexAttribPointer(2, 4, GL.GL_FLOAT, GL.GL_FALSE, 16, ctypes.c_void_p(0))
+        if self.has_materials:
+            values = np.ascontiguousarray(materials, dtype=np.float32).reshape(self.n_vertices, 4)
+            GL.glBindBuffer(GL.GL_ARRAY_BUFFER, self.buffers[-1])
+            GL.glBufferData(GL.GL_ARRAY_BUFFER, values.nbytes, values, GL.GL_STATIC_DRAW)
+            GL.glEnableVertexAttribArray(3)
+            GL.glVertexAttribPointer(3, 4, GL.GL_FLOAT, GL.GL_FALSE, 16, ctypes.c_void_p(0))
         indices = np.ascontiguousarray(np.asarray(faces)[cache_friendly_order(faces)], dtype=np.uint32)
         GL.glBindBuffer(GL.GL_ELEMENT_ARRAY_BUFFER, self.buffers[1])
         GL.glBufferData(GL.GL_ELEMENT_ARRAY_BUFFER, indices.nbytes, indices, GL.GL_STATIC_DRAW)
@@ -167,6 +219,8 @@ class _Mesh:
         GL.glBindVertexArray(self.vao)
         if not self.has_colors:
             GL.glVertexAttrib4f(2, 1.0, 1.0, 1.0, 1.0)  # current value of a disabled array: context state
+        if not self.has_materials:
+            GL.glVertexAttrib4f(3, *DEFAULT_MATERIAL)
         GL.glDrawElements(GL.GL_TRIANGLES, self.count, GL.GL_UNSIGNED_INT, ctypes.c_void_p(0))
 
     def delete(self, GL) -> None:
@@ -184,12 +238,15 @@ class FaceDraw:
     `face_scene` is scene.build_scene's FaceScene (pyrender objects, read for geometry, materials,
     lights and camera only, never drawn by pyrender); `samples` > 0 draws into a multisampled
     framebuffer and resolves it (GPU only; software renderers gain nothing from it); `lighting`
-    "vertex" or "pixel" (see shader_sources).
+    "vertex" or "pixel" and `shading` "skin" or "pbr" (see shader_sources). The static parts are
+    drawn once, lit per pixel, into a backdrop that every frame starts from.
     """
 
-    def __init__(self, GL, face_scene, width: int, height: int, samples: int = 0, lighting: str = "vertex"):
+    def __init__(self, GL, face_scene, width: int, height: int, samples: int = 0, lighting: str = "vertex",
+                 shading: str = "skin"):
         self.GL, self.width, self.height, self.samples = GL, int(width), int(height), int(samples)
-        self.lighting = lighting
+        self.lighting, self.shading = lighting, shading
+        shader_sources(lighting, 1, shading)  # refuse unknown names before any GL work
         scene = face_scene.scene
         self._meshes, self.programs, self._framebuffers, self._renderbuffers = [], [], [], []
         try:
@@ -209,17 +266,24 @@ class FaceDraw:
         # straight into the caller's array (no flip copy); the flip mirrors the winding (glFrontFace)
         flip = np.diag([1.0, -1.0, 1.0, 1.0])
         pv = (flip @ projection @ np.linalg.inv(scene.get_pose(camera))).astype(np.float32)
-        vertex_source, fragment_source = shader_sources(self.lighting, len(lights))
+        push = float(getattr(face_scene.layout, "parts_depth_push", 0.0))
+        self.parts_depth_tested = push > 0
+        materials = getattr(face_scene, "materials", {}) or {}
         skin_node = next(node for node in scene.mesh_nodes if node.mesh.name == "skin")
         others = [node for node in scene.mesh_nodes if node is not skin_node]
         for node in [skin_node] + others:  # skin first: self._meshes[0]
             for primitive in node.mesh.primitives:
                 positions, normals, colors, faces = _primitive_arrays(primitive)
                 dynamic = primitive is face_scene.skin
-                mesh = _Mesh(GL, positions, normals, colors, faces, dynamic=dynamic)
+                mesh = _Mesh(GL, positions, normals, colors, faces, dynamic=dynamic,
+                             materials=materials.get(node.mesh.name))
                 mesh.cull = not primitive.material.doubleSided
                 self._meshes.append(mesh)
-                # a program per mesh, its uniforms set once: no uniform calls per frame
+                # a program per mesh, its uniforms set once: no uniform calls per frame; static
+                # meshes are drawn once, so they can afford per-pixel lighting
+                vertex_source, fragment_source = shader_sources(
+                    self.lighting if dynamic else "pixel", len(lights), self.shading,
+                    depth_push=not dynamic and push > 0)
                 program = shaders.compileProgram(shaders.compileShader(vertex_source, GL.GL_VERTEX_SHADER),
                                                  shaders.compileShader(fragment_source, GL.GL_FRAGMENT_SHADER),
                                                  validate=False)
@@ -242,6 +306,8 @@ class FaceDraw:
                     GL.glUniform3f(uniform(f"light_radiance[{i}]"), *radiance)
                 if not lights:
                     GL.glUniform3f(uniform("light_radiance[0]"), 0.0, 0.0, 0.0)
+                if not dynamic and push > 0:
+                    GL.glUniform1f(uniform("depth_push"), push)
         GL.glUseProgram(0)
         self.skin = self._meshes[0]
         self._draw_fb = self._framebuffer(GL, self.samples, depth=True)
@@ -258,10 +324,12 @@ class FaceDraw:
         self._backdrop_fb = None
         static = self._meshes[1:]
         if static:
-            # The static parts (eyes, sockets, mouth bag) never move and always lie behind the skin
-            # (the skin wins every depth test against them), so they are drawn once, over the
-            # background colour, into a backdrop; a frame starts from a blit of it instead of a
-            # clear plus a draw of ~10k triangles (~2 ms at 512 px on llvmpipe).
+            # The static parts (eyes, sockets, mouth bag) never move, so they are drawn once, over
+            # the background colour, into a backdrop; a frame starts from a blit of it instead of a
+            # clear plus a draw of ~10k triangles (~2 ms at 512 px on llvmpipe). Either they lie
+            # behind the skin (the frame clears the depth: the skin wins every depth test), or
+            # (parts_depth_tested: a closed head, whose back would hide them) the blit copies their
+            # depth too, pushed back by depth_push, and the skin is depth-tested against them.
             self._backdrop_fb = self._framebuffer(GL, self.samples, depth=True)
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._backdrop_fb)
             GL.glViewport(0, 0, self.width, self.height)
@@ -318,11 +386,13 @@ class FaceDraw:
         if self._backdrop_fb is not None:
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._backdrop_fb)
             GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._draw_fb)
+            mask = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.parts_depth_tested else 0)
             GL.glBlitFramebuffer(0, 0, self.width, self.height, 0, 0, self.width, self.height,
-                                 GL.GL_COLOR_BUFFER_BIT, GL.GL_NEAREST)
+                                 mask, GL.GL_NEAREST)
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._draw_fb)
             GL.glViewport(0, 0, self.width, self.height)
-            GL.glClear(GL.GL_DEPTH_BUFFER_BIT)
+            if not self.parts_depth_tested:
+                GL.glClear(GL.GL_DEPTH_BUFFER_BIT)
         else:
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._draw_fb)
             GL.glViewport(0, 0, self.width, self.height)

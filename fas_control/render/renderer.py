@@ -176,13 +176,24 @@ class Renderer:
     per vertex is ~1.7x faster at 512 px on llvmpipe (~3x at 1024) and looks the same while
     triangles cover a few pixels (the default face, 8k-30k vertices, at up to 1024 px); `normals`
     is the VertexNormals weighting ("area", the fastest, or "angle" as trimesh); `parts=False`
-    leaves out eyeballs and mouth bag.
+    leaves out eyeballs and mouth bag; `view` ("front", "three-quarter", "profile": view.VIEWS) and
+    `zoom` (2 = the head twice as large) place the camera, which frames the head; `shading`
+    ("skin", the default: wrapped, subsurface-like diffuse and per-part materials, or "pbr": one
+    metallic-roughness material, as pyrender) is the lean path's lighting model.
     """
 
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
                  samples: int | None = None, lean_shader: bool = True, normals: str = "area",
-                 parts: bool = True, lighting: str = "vertex"):
+                 parts: bool = True, lighting: str = "vertex", view: str = "front", zoom: float = 1.0,
+                 shading: str = "skin"):
+        from .fast import SHADINGS
+        from .view import check_zoom, view_yaw
+
+        view_yaw(view), check_zoom(zoom)  # ValueError before a context is made
+        if shading not in SHADINGS:
+            raise ValueError(f"shading must be one of {', '.join(SHADINGS)}, not {shading!r}")
         self.face, self.width, self.height = face, int(width), int(height)
+        self.view, self.zoom, self.shading = view, float(zoom), shading
         self.platform = choose_platform(platform)
         self._owner = threading.get_ident()
         self._context = _open_context(self.platform, self.width, self.height)
@@ -206,11 +217,12 @@ class Renderer:
         self._n_vertices = len(face.vertices)
         self._normals = VertexNormals(face.faces, len(face.vertices), weighting=normals)
         self.face_scene = build_scene(face, self.width, self.height, normals=self._normals(face.vertices),
-                                      parts=parts)
+                                      parts=parts, view=self.view, zoom=self.zoom)
         self.lighting = lighting
         if lean_shader:
             self._gl = None
-            self._draw = FaceDraw(GL, self.face_scene, self.width, self.height, self.samples, lighting)
+            self._draw = FaceDraw(GL, self.face_scene, self.width, self.height, self.samples, lighting,
+                                  self.shading)
             return
         self._draw = None
         self._into_osmesa_buffer = self.platform == "osmesa"
@@ -424,8 +436,10 @@ def save_png(image: np.ndarray, path) -> Path:
     return path
 
 
-def render_png(face, vertices, path, width: int = 512, height: int = 512, platform: str | None = None) -> Path:
-    """Render `vertices` (None = rest pose) of `face` once and save it as a PNG at `path`."""
-    with Renderer(face, width, height, platform=platform) as renderer:
+def render_png(face, vertices, path, width: int = 512, height: int = 512, platform: str | None = None,
+               **options) -> Path:
+    """Render `vertices` (None = rest pose) of `face` once and save it as a PNG at `path`;
+    `options` are Renderer's keywords (view, zoom, ...)."""
+    with Renderer(face, width, height, platform=platform, **options) as renderer:
         image = renderer.render(vertices)
     return save_png(image, path)

@@ -1,9 +1,15 @@
-"""The face scene: skin material, key/fill/rim lights, a framing camera, eyeballs and a mouth bag.
+"""The face scene: skin and part materials, key/fill/rim lights, a camera framing the head, eyeballs.
 
 Geometry and poses are pure numpy functions; `build_scene` turns them into a pyrender.Scene and
-must run after `gl.choose_platform()` (it imports pyrender).  The eyeballs and the mouth bag are
-static meshes behind the openings, placed from the face's rest landmarks; the renderer draws them
-in the back half of the depth range, so they show only through openings, never through skin.
+must run after `gl.choose_platform()` (it imports pyrender).  The eyeballs (and, for faces without
+a mouth cavity, a dark mouth bag) are static meshes behind the openings. For a face that places
+its own eyeballs (`Face.eyeballs`, a closed head) the renderer depth-tests them against the skin,
+pushed back by one eyeball radius so a lid dipping into the eyeball still wins; for the older
+masks (nothing behind the openings) it draws them in the back half of the depth range, so they
+show only through openings, never through skin.
+
+The skin mesh carries per-vertex colours and materials from `Face.parts` (lips, brows, lashes,
+hair, teeth, tongue, mouth cavity; see PART_MATERIALS), soft-edged where a part meets the skin.
 """
 from __future__ import annotations
 
@@ -25,7 +31,30 @@ SOCKET_COLOR = (0.30, 0.13, 0.12)
 AMBIENT = (0.10, 0.095, 0.095)
 Y_FOV = np.radians(24.0)
 EYEBALL_RADIUS, IRIS_RADIUS, PUPIL_RADIUS = 0.66, 0.21, 0.085  # times the eye opening's width
+GIVEN_IRIS_RADIUS, GIVEN_PUPIL_RADIUS = 0.20, 0.08  # times the corner-to-corner width, for Face.eyeballs
+IRIS_RIM_COLOR = (0.10, 0.065, 0.04)  # the darker limbal ring at the iris's edge
+LID_SHADOW = 0.45  # how much the upper lid darkens the top of the eyeball
 FRAME_MARGIN = 1.12
+# The head, for framing: from below the chin (room for an open jaw) to above the skull, in units of
+# the chin-to-eye-line height (the eyes sit about half-way up a head).
+HEAD_BELOW_CHIN, HEAD_ABOVE_EYES = 0.30, 1.25
+
+# Materials: (roughness, specular (x 0.04 = F0), scatter (wrap / subsurface amount), direct light
+# (1 = lit like open skin, less for parts inside the mouth that the lips and cheeks shade)).
+SKIN_MATERIAL = (0.55, 0.70, 1.0, 1.0)
+# part-name prefix -> (linear RGB, material)
+PART_MATERIALS = {
+    "lips": (LIP_COLOR, (0.30, 1.10, 1.0, 1.0)),
+    "brow": ((0.060, 0.040, 0.028), (0.80, 0.35, 0.15, 1.0)),
+    "lash": ((0.020, 0.016, 0.014), (0.70, 0.30, 0.0, 1.0)),
+    "hair": ((0.070, 0.048, 0.034), (0.45, 0.70, 0.10, 1.0)),
+    "teeth": ((0.78, 0.74, 0.62), (0.28, 0.90, 0.35, 0.70)),
+    "tongue": ((0.55, 0.17, 0.17), (0.35, 1.00, 1.0, 0.50)),
+    "mouth_inner": ((0.24, 0.055, 0.055), (0.45, 0.70, 0.6, 0.30)),
+}
+SOFT_EDGED = ("lips", "brow", "hair")  # parts whose edge on the skin is blended, not cut
+EYEBALL_MATERIAL = (0.12, 1.20, 0.25, 1.0)  # wet: a small, sharp highlight (static: lit per pixel)
+DARK_MATERIAL = (0.9, 0.3, 0.0, 0.6)  # socket and mouth bag
 
 # (direction the light travels, colour, intensity): key from the viewer's upper left,
 # fill from the right, rim from behind and above.
@@ -45,6 +74,7 @@ class StaticPart:
     faces: np.ndarray
     colors: np.ndarray  # (N, 3) linear RGB per vertex
     roughness: float = 0.5
+    material: tuple = DARK_MATERIAL  # (roughness, specular, scatter, direct light) for the skin shading
 
 
 @dataclass
@@ -57,6 +87,7 @@ class FaceLayout:
     z_far: float
     light_poses: list[np.ndarray]
     parts: list[StaticPart] = field(default_factory=list)
+    parts_depth_push: float = 0.0  # > 0: parts depth-tested, pushed back this far; 0: always behind skin
 
 
 def look_along(direction, position=(0.0, 0.0, 0.0)) -> np.ndarray:
@@ -73,18 +104,39 @@ def look_along(direction, position=(0.0, 0.0, 0.0)) -> np.ndarray:
 
 
 def frame_camera(vertices: np.ndarray, aspect: float, y_fov: float = Y_FOV,
-                 margin: float = FRAME_MARGIN) -> tuple[np.ndarray, float, float]:
-    """Front camera pose (on +z, looking at -z) framing the bounds; returns (pose, z_near, z_far)."""
-    low, high = vertices.min(axis=0), vertices.max(axis=0)
+                 margin: float = FRAME_MARGIN, yaw: float = 0.0) -> tuple[np.ndarray, float, float]:
+    """Camera pose framing the points' bounds as seen from `yaw` radians about +y (0: on +z,
+    looking at -z; see view.yaw_rotation); returns (pose, z_near, z_far)."""
+    from .view import yaw_rotation
+
+    rotation = yaw_rotation(yaw)
+    seen = np.asarray(vertices) @ rotation  # the points in the camera's axes
+    low, high = seen.min(axis=0), seen.max(axis=0)
     center, half = (low + high) / 2, (high - low) / 2 * margin
     tan_half = np.tan(y_fov / 2)
     distance = max(half[1] / tan_half, half[0] / (tan_half * aspect)) + half[2]
     pose = np.eye(4)
-    pose[:3, 3] = center + np.array([0.0, 0.0, distance])
+    pose[:3, :3] = rotation
+    pose[:3, 3] = rotation @ (center + np.array([0.0, 0.0, distance]))
     depth = high[2] - low[2]
     z_near = max(1e-4 * distance, distance - half[2] - 2.0 * depth) * 0.5
     z_far = distance + 3.0 * max(depth, half[0], half[1])
     return pose, float(z_near), float(z_far)
+
+
+def head_points(face) -> np.ndarray:
+    """The rest vertices of the head (chin to skull top, with room for an open jaw), for framing;
+    every vertex where the face lacks the chin and eye landmarks (or the band is empty)."""
+    vertices = face.vertices
+    if not _has(face, "chin", "eye_center_left", "eye_center_right"):
+        return vertices
+    eye_y = (_point(face, "eye_center_left")[1] + _point(face, "eye_center_right")[1]) / 2
+    chin_y = _point(face, "chin")[1]
+    height = eye_y - chin_y
+    if not height > 0:
+        return vertices
+    inside = (vertices[:, 1] >= chin_y - HEAD_BELOW_CHIN * height) & (vertices[:, 1] <= eye_y + HEAD_ABOVE_EYES * height)
+    return vertices[inside] if inside.sum() >= 3 else vertices
 
 
 def _has(face, *names) -> bool:
@@ -99,7 +151,8 @@ def eyeball(center, radius, iris_angle=np.radians(30), pupil_angle=np.radians(12
     """Sphere looking along +z: white sclera, dark iris, black pupil with round, crisp edges.
 
     A surface of revolution about z with a pair of close rings at each colour edge, so the
-    iris and pupil are circles (an icosphere's vertex colours give hexagons).
+    iris and pupil are circles (an icosphere's vertex colours give hexagons). The iris darkens
+    toward its rim, and the top of the ball lies in the upper lid's shadow.
     """
     edge = np.radians(0.4)
     latitudes = np.unique(np.concatenate([
@@ -109,8 +162,11 @@ def eyeball(center, radius, iris_angle=np.radians(30), pupil_angle=np.radians(12
     sphere = trimesh.creation.revolve(np.column_stack([np.sin(latitudes), np.cos(latitudes)]), sections=sections)
     unit = np.asarray(sphere.vertices)
     angle = np.arccos(np.clip(unit[:, 2], -1.0, 1.0))
+    rim = np.clip((angle - pupil_angle) / max(iris_angle - pupil_angle, 1e-9), 0.0, 1.0)[:, None] ** 2
+    iris = (1.0 - rim) * np.asarray(IRIS_COLOR) + rim * np.asarray(IRIS_RIM_COLOR)
     colors = np.where((angle < pupil_angle)[:, None], PUPIL_COLOR,
-                      np.where((angle < iris_angle)[:, None], IRIS_COLOR, SCLERA_COLOR))
+                      np.where((angle < iris_angle)[:, None], iris, SCLERA_COLOR))
+    colors = colors * (1.0 - LID_SHADOW * np.clip((unit[:, 1] - 0.15) / 0.6, 0.0, 1.0))[:, None]
     return unit * radius + center, np.asarray(sphere.faces), colors
 
 
@@ -124,8 +180,33 @@ def bowl(center, radii, subdivisions=3):
     return unit[used] * np.asarray(radii) + center, inside_faces
 
 
+def given_eyeball(face, side: str):
+    """(centre (3,), radius) of the face's own eyeball on `side` (Face.eyeballs), or None."""
+    eyeballs = getattr(face, "eyeballs", None) or {}
+    if side not in eyeballs:
+        return None
+    center, radius = eyeballs[side]
+    center, radius = np.asarray(center, dtype=np.float64).reshape(3), float(radius)
+    return (center, radius) if radius > 0 and np.isfinite(center).all() else None
+
+
 def eye_parts(face, side: str) -> list[StaticPart]:
-    """Eyeball and dark socket behind one eye opening, sized from its corners and lids."""
+    """Eyeball and dark socket of one eye: where Face.eyeballs puts it (iris facing +z, radius
+    GIVEN_IRIS_RADIUS x the corner-to-corner width), else behind the opening, sized from the
+    corners and lids."""
+    given = given_eyeball(face, side)
+    if given is not None:
+        center, radius = given
+        corners = [f"eye_inner_corner_{side}", f"eye_outer_corner_{side}"]
+        width = (np.linalg.norm(_point(face, corners[1]) - _point(face, corners[0])) if _has(face, *corners)
+                 else 1.4 * radius)
+        vertices, faces, colors = eyeball(center, radius,
+                                          iris_angle=np.arcsin(min(GIVEN_IRIS_RADIUS * width / radius, 0.9)),
+                                          pupil_angle=np.arcsin(min(GIVEN_PUPIL_RADIUS * width / radius, 0.5)))
+        socket_v, socket_f = bowl(center - np.array([0.0, 0.0, 0.1 * radius]), (1.2 * radius, 1.2 * radius, 1.15 * radius))
+        return [StaticPart(f"eyeball_{side}", vertices, faces, colors, roughness=0.25, material=EYEBALL_MATERIAL),
+                StaticPart(f"socket_{side}", socket_v, socket_f,
+                           np.tile(SOCKET_COLOR, (len(socket_v), 1)), roughness=0.9)]
     names = [f"eye_inner_corner_{side}", f"eye_outer_corner_{side}", f"upper_lid_{side}", f"lower_lid_{side}"]
     if not _has(face, *names):
         return []
@@ -139,15 +220,16 @@ def eye_parts(face, side: str) -> list[StaticPart]:
                                       pupil_angle=np.arcsin(PUPIL_RADIUS * width / radius))
     socket_center = np.array([center[0], center[1], min(inner[2], outer[2]) - 0.05 * width])
     socket_v, socket_f = bowl(socket_center, (0.75 * width, 1.0 * width, 1.1 * radius))
-    return [StaticPart(f"eyeball_{side}", vertices, faces, colors, roughness=0.25),
+    return [StaticPart(f"eyeball_{side}", vertices, faces, colors, roughness=0.25, material=EYEBALL_MATERIAL),
             StaticPart(f"socket_{side}", socket_v, socket_f,
                        np.tile(SOCKET_COLOR, (len(socket_v), 1)), roughness=0.9)]
 
 
 def mouth_part(face) -> list[StaticPart]:
-    """Dark bag behind the lips, deep and tall enough for an open jaw."""
+    """Dark bag behind the lips, deep and tall enough for an open jaw (none where the face has its
+    own mouth cavity, part "mouth_inner")."""
     names = ["mouth_corner_left", "mouth_corner_right", "upper_lip_center", "lower_lip_center"]
-    if not _has(face, *names):
+    if not _has(face, *names) or len(getattr(face, "parts", {}).get("mouth_inner", ())) > 0:
         return []
     left, right, upper, lower = (_point(face, n) for n in names)
     width = np.linalg.norm(left - right)
@@ -158,13 +240,24 @@ def mouth_part(face) -> list[StaticPart]:
     return [StaticPart("mouth_bag", vertices, faces, np.tile(MOUTH_COLOR, (len(vertices), 1)), roughness=0.95)]
 
 
-def layout_face(face, width: int, height: int) -> FaceLayout:
-    """Camera, lights and static parts for `face` at rest, for a width x height image."""
-    camera_pose, z_near, z_far = frame_camera(face.vertices, width / height)
-    target = camera_pose[:3, 3] - np.array([0.0, 0.0, 1.0])
-    light_poses = [look_along(direction, target) for direction, _, _ in LIGHTS]
+def layout_face(face, width: int, height: int, view: str = "front", zoom: float = 1.0) -> FaceLayout:
+    """Camera, lights and static parts for `face` at rest, for a width x height image.
+
+    The camera frames the head (head_points) from `view` (view.VIEWS) and `zoom` narrows its field
+    of view (2 = the head twice as large); the lights turn with the camera, so every view is lit alike.
+    """
+    from .view import check_zoom, view_yaw, yaw_rotation
+
+    yaw, zoom = view_yaw(view), check_zoom(zoom)
+    camera_pose, z_near, z_far = frame_camera(head_points(face), width / height, yaw=yaw)
+    rotation = yaw_rotation(yaw)
+    target = camera_pose[:3, 3] - camera_pose[:3, 2]
+    light_poses = [look_along(rotation @ np.asarray(direction), target) for direction, _, _ in LIGHTS]
     parts = eye_parts(face, "left") + eye_parts(face, "right") + mouth_part(face)
-    return FaceLayout(camera_pose, Y_FOV, z_near, z_far, light_poses, parts)
+    given = [given_eyeball(face, side) for side in ("left", "right")]
+    push = min((g[1] for g in given if g is not None), default=0.0)
+    y_fov = float(2.0 * np.arctan(np.tan(Y_FOV / 2) / zoom))
+    return FaceLayout(camera_pose, y_fov, z_near, z_far, light_poses, parts, parts_depth_push=push)
 
 
 @dataclass
@@ -174,24 +267,68 @@ class FaceScene:
     scene: object
     skin: object
     layout: FaceLayout
+    materials: dict = field(default_factory=dict)  # mesh name -> (N, 4) per-vertex material, or None
 
 
-def skin_colors(face) -> np.ndarray | None:
-    """Per-vertex RGBA multipliers of the skin colour (lips tinted from face.parts["lips"]), or None."""
-    lips = getattr(face, "parts", {}).get("lips")
-    if lips is None or len(lips) == 0:
-        return None
+def _part_key(name: str) -> str | None:
+    """The PART_MATERIALS entry of a Face.parts name ("brow_left" -> "brow"), or None (skin)."""
+    for key in PART_MATERIALS:
+        if name == key or name.startswith(key + "_"):
+            return key
+    return None
+
+
+def _part_weights(face) -> list[tuple[str, np.ndarray]]:
+    """[(PART_MATERIALS key, per-vertex weight 0..1)] of the face's coloured parts; soft-edged parts
+    are blurred LIP_SMOOTHING rounds over the mesh, the others keep hard edges."""
+    found: dict[str, np.ndarray] = {}
+    for name, triangles in (getattr(face, "parts", None) or {}).items():
+        key = _part_key(name)
+        triangles = np.asarray(triangles, dtype=np.int64).ravel()
+        if key is None or len(triangles) == 0:
+            continue
+        weight = found.setdefault(key, np.zeros(len(face.vertices)))
+        weight[np.unique(face.faces[triangles])] = 1.0
+    if not found:
+        return []
     from .normals import face_incidence
 
     incidence = face_incidence(face.faces, len(face.vertices))
     degree = np.maximum(np.asarray(incidence.sum(axis=1)).ravel(), 1)
-    weight = np.zeros(len(face.vertices))
-    weight[np.unique(face.faces[np.asarray(lips)])] = 1.0
-    for _ in range(LIP_SMOOTHING):
-        weight = (incidence @ (incidence.T @ weight / 3.0)) / degree
-    tint = np.asarray(LIP_COLOR) / np.asarray(SKIN_COLOR)
-    rgb = 1.0 + weight[:, None] * (tint - 1.0)
+    out = []
+    for key, weight in found.items():
+        if key in SOFT_EDGED:
+            for _ in range(LIP_SMOOTHING):
+                weight = (incidence @ (incidence.T @ weight / 3.0)) / degree
+        out.append((key, weight))
+    return out
+
+
+def _blend(weights, skin_value, part_values) -> np.ndarray:
+    """Per-vertex mix of the skin's value and each part's by weight (weights above 1 in total share)."""
+    stack = np.stack([w for _, w in weights], axis=1)  # (N, P)
+    total = stack.sum(axis=1, keepdims=True)
+    stack = stack / np.maximum(total, 1.0)
+    skin = 1.0 - stack.sum(axis=1, keepdims=True)
+    return skin * np.asarray(skin_value) + stack @ np.asarray(part_values)
+
+
+def skin_colors(face) -> np.ndarray | None:
+    """Per-vertex RGBA multipliers of the skin colour from face.parts (lips, brows, lashes, hair,
+    teeth, tongue, mouth cavity: PART_MATERIALS), or None when the face names none of them."""
+    weights = _part_weights(face)
+    if not weights:
+        return None
+    rgb = _blend(weights, SKIN_COLOR, [PART_MATERIALS[key][0] for key, _ in weights]) / np.asarray(SKIN_COLOR)
     return np.hstack([rgb, np.ones((len(rgb), 1))])
+
+
+def skin_materials(face) -> np.ndarray | None:
+    """Per-vertex (roughness, specular, scatter, direct light) of the skin mesh, or None (all skin)."""
+    weights = _part_weights(face)
+    if not weights:
+        return None
+    return _blend(weights, SKIN_MATERIAL, [PART_MATERIALS[key][1] for key, _ in weights])
 
 
 def skin_material():
@@ -212,6 +349,11 @@ def merge_parts(parts: list[StaticPart]) -> StaticPart:
                       roughness=float(np.mean([p.roughness for p in parts])))
 
 
+def part_materials(parts: list[StaticPart]) -> np.ndarray:
+    """Per-vertex materials of merge_parts(parts), in the same vertex order."""
+    return np.vstack([np.tile(np.asarray(p.material, dtype=np.float64), (len(p.vertices), 1)) for p in parts])
+
+
 def _part_primitive(part: StaticPart):
     import pyrender
 
@@ -226,9 +368,10 @@ def _part_primitive(part: StaticPart):
                               color_0=colors, material=material, mode=4)
 
 
-def build_scene(face, width: int, height: int, vertices=None, normals=None, parts: bool = True) -> FaceScene:
-    """pyrender.Scene with the skin (from `vertices`, default the rest pose), lights, camera and,
-    if `parts`, the eyeballs and the mouth bag."""
+def build_scene(face, width: int, height: int, vertices=None, normals=None, parts: bool = True,
+                view: str = "front", zoom: float = 1.0) -> FaceScene:
+    """pyrender.Scene with the skin (from `vertices`, default the rest pose), lights, camera (from
+    `view`, `zoom`: layout_face) and, if `parts`, the eyeballs and the mouth bag."""
     import pyrender
 
     from .normals import VertexNormals
@@ -236,16 +379,18 @@ def build_scene(face, width: int, height: int, vertices=None, normals=None, part
     vertices = face.vertices if vertices is None else np.asarray(vertices)
     if normals is None:
         normals = VertexNormals(face.faces, len(face.vertices))(vertices)
-    layout = layout_face(face, width, height)
+    layout = layout_face(face, width, height, view=view, zoom=zoom)
+    materials = {"skin": skin_materials(face)}
     scene = pyrender.Scene(bg_color=(*BACKGROUND, 1.0), ambient_light=AMBIENT, name=face.name)
     skin = pyrender.Primitive(positions=vertices, normals=normals, indices=face.faces,
                               color_0=skin_colors(face), material=skin_material(), mode=4)
     scene.add(pyrender.Mesh([skin], name="skin"))
     if parts and layout.parts:
         scene.add(pyrender.Mesh([_part_primitive(merge_parts(layout.parts))], name="static_parts"))
+        materials["static_parts"] = part_materials(layout.parts)
     for pose, (_, color, intensity) in zip(layout.light_poses, LIGHTS):
         scene.add(pyrender.DirectionalLight(color=color, intensity=intensity), pose=pose)
     camera = pyrender.PerspectiveCamera(yfov=layout.y_fov, aspectRatio=width / height,
                                         znear=layout.z_near, zfar=layout.z_far)
     scene.add(camera, pose=layout.camera_pose)
-    return FaceScene(scene, skin, layout)
+    return FaceScene(scene, skin, layout, materials)
