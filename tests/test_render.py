@@ -16,7 +16,7 @@ from fas_control.model.face import Face
 from fas_control.render import VertexNormals, VideoWriter, contact_sheet
 from fas_control.render.scene import (BACKGROUND, PUPIL_COLOR, SCLERA_COLOR, bowl, eye_parts, eyeball,
                                       frame_camera, layout_face, look_along, mouth_part)
-from fas_control.render.sheet import LABEL_HEIGHT, PADDING, SHEET_COLOR, cell_origin
+from fas_control.render.sheet import PADDING, SHEET_COLOR, cell_origin, sheet_geometry
 
 REPO = Path(__file__).resolve().parent.parent
 PYTHON = sys.executable
@@ -513,16 +513,40 @@ def test_contact_sheet_layout_and_labels():
     labels = ["AU1", "AU2", "", "AU12", "AU26"]
     sheet = contact_sheet(images, labels, columns=2)
     rows, columns = 3, 2
-    assert sheet.shape == (PADDING + rows * (20 + LABEL_HEIGHT + PADDING), PADDING + columns * (30 + PADDING), 3)
+    strip = sheet_geometry(images, labels, columns)["label_height"]
+    assert strip >= 11
+    assert sheet.shape == (PADDING + rows * (20 + strip + PADDING), PADDING + columns * (30 + PADDING), 3)
     for number, image in enumerate(images):
-        x, y = cell_origin(number, columns, (20, 30))
+        x, y = cell_origin(number, columns, (20, 30), strip)
         np.testing.assert_array_equal(sheet[y:y + 20, x:x + 30], image)
-        strip = sheet[y + 20:y + 20 + LABEL_HEIGHT, x:x + 30].astype(int)
-        has_text = (np.abs(strip - SHEET_COLOR).sum(axis=2) > 100).any()
+        text = sheet[y + 20:y + 20 + strip, x:x + 30].astype(int)
+        has_text = (np.abs(text - SHEET_COLOR).sum(axis=2) > 100).any()
         assert has_text == bool(labels[number])
-    empty_cell = cell_origin(5, columns, (20, 30))
+    empty_cell = cell_origin(5, columns, (20, 30), strip)
     np.testing.assert_array_equal(sheet[empty_cell[1]:empty_cell[1] + 20, empty_cell[0]:empty_cell[0] + 30],
                                   np.broadcast_to(SHEET_COLOR, (20, 30, 3)))
+
+
+def test_contact_sheet_labels_are_readable_at_sheet_cell_size():
+    """Big cells get a big font (text at least 14 px tall) and two-line labels: number and name,
+    each line centred and inside its cell."""
+    size = 360
+    images = [np.zeros((size, size, 3), np.uint8)] * 2
+    labels = ["AU12\nlip corner puller", "neutral"]
+    geometry = sheet_geometry(images, labels)
+    sheet = contact_sheet(images, labels)
+    assert geometry["font_size"] >= 20 and geometry["label_height"] >= 2 * geometry["font_size"]
+    x, y = cell_origin(0, geometry["columns"], (size, size), geometry["label_height"])
+    text = np.abs(sheet[y + size:y + size + geometry["label_height"], x:x + size].astype(int)
+                  - SHEET_COLOR).sum(axis=2) > 100
+    rows = np.flatnonzero(text.any(axis=1))
+    line_gap = np.flatnonzero(np.diff(rows) > 1)
+    assert len(line_gap) == 1  # two lines of text
+    first, second = rows[:line_gap[0] + 1], rows[line_gap[0] + 1:]
+    assert np.ptp(first) + 1 >= 14 and np.ptp(second) + 1 >= 10
+    columns_used = np.flatnonzero(text.any(axis=0))
+    assert abs((columns_used[0] + columns_used[-1]) / 2 - size / 2) < 8  # centred
+    assert columns_used[-1] - columns_used[0] > size / 3  # "lip corner puller" is wide, not a smudge
 
 
 def test_contact_sheet_default_columns_and_errors():

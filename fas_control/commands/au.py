@@ -28,8 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("number")
     p = sub.add_parser("sheet", parents=[common], help="render a labelled contact sheet, one face per AU")
     p.add_argument("--out", required=True, metavar="PNG")
-    p.add_argument("--size", type=int, default=256, help="pixels per face (default 256)")
+    p.add_argument("--size", type=int, default=None, help="pixels per face (default 360)")
     p.add_argument("--resolution", type=int, default=None, help="mesh resolution for generated faces")
+    from ..render.view import add_view_arguments
+
+    add_view_arguments(p)
 
 
 def parse_assignments(values: list[str]) -> tuple[dict[str, float], float | None, str | None, str | None]:
@@ -127,7 +130,10 @@ def run(args) -> int:
     if command == "sheet":
         from ..facs.sheet import write_au_sheet
 
-        out = write_au_sheet(args.face or "default", path, args.out, size=args.size, resolution=args.resolution)
+        from ..render.view import view_options
+
+        out = write_au_sheet(args.face or "default", path, args.out, size=args.size, resolution=args.resolution,
+                             **view_options(args))
         print(f"wrote {out}")
         return 0
     raise FasError(f"unknown au command {command!r}")

@@ -24,7 +24,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--combine", choices=COMBINE_MODES, default="sum")
     parser.add_argument("--variant", choices=VARIANTS, default="smooth")
     parser.add_argument("--out", required=True, metavar="FILE", help=".npz (rest, deformed, faces), .obj, .ply or .glb")
-    parser.add_argument("--render", default=None, metavar="FILE.png", help="also render a lit front view")
+    parser.add_argument("--render", default=None, metavar="FILE.png", help="also render a lit view (--view, --zoom)")
+    from ..render.view import add_view_arguments
+
+    add_view_arguments(parser)
 
 
 def parse_settings(settings: list[str]) -> tuple[dict[str, float], float]:
@@ -78,5 +81,7 @@ def run(args) -> int:
             from ..render import render_png
         except ImportError as exc:
             raise FasError(f"--render: rendering is not available ({exc})") from None
-        render_png(face, deformed, args.render, width=512, height=512)
+        from ..render.view import view_options
+
+        render_png(face, deformed, args.render, width=512, height=512, **view_options(args))
     return 0

@@ -23,6 +23,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--width", type=int, default=512)
     parser.add_argument("--height", type=int, default=512)
     parser.add_argument("--resolution", type=int, default=None, help="mesh resolution for generated faces")
+    from ..render.view import add_view_arguments
+
+    add_view_arguments(parser)
 
 
 def expression_state(text: str, emotions_path=None, scale: str = "unit"):
@@ -73,7 +76,8 @@ def run(args) -> int:
         print(f"wrote {out}")
     if args.render:
         from ..render import render_png
+        from ..render.view import view_options
 
-        render_png(face, deformed, args.render, args.width, args.height)
+        render_png(face, deformed, args.render, args.width, args.height, **view_options(args))
         print(f"wrote {args.render}")
     return 0

@@ -29,8 +29,10 @@ def add_arguments(p):
     p.add_argument("--host", default="127.0.0.1", help="preview address")
     p.add_argument("--quiet", action="store_true", help="no progress bar or notes")
     from fas_control.render import add_gl_argument
+    from fas_control.render.view import add_view_arguments
 
     add_gl_argument(p)
+    add_view_arguments(p)
 
 
 def _load(args):
@@ -65,7 +67,10 @@ def render_offline(take, pipeline, fps, args) -> int:
     total = frame_count(take, fps, args.from_s, args.to_s, args.speed, exact)
     frames = replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed, exact)
     platform = None if getattr(args, "gl", "auto") == "auto" else args.gl
-    written = render_to_video(frames, pipeline.face, args.out, fps, args.size, platform, total, not args.quiet)
+    from fas_control.render.view import view_options
+
+    written = render_to_video(frames, pipeline.face, args.out, fps, args.size, platform, total, not args.quiet,
+                              renderer_options=view_options(args))
     if not args.quiet:
         print(f"replay: {written} frames at {fps:g} fps -> {args.out}", file=sys.stderr)
     return 0
@@ -85,7 +90,10 @@ def replay_realtime(take, pipeline, fps, args) -> int:
         outputs.append(PreviewServer(args.preview, args.host))
         print(f"preview: {outputs[-1].url}", file=sys.stderr)
     stats = LiveStats()
-    worker = RenderWorker(pipeline.face, args.size, args.size, outputs, stats) if outputs else None
+    from fas_control.render.view import view_options
+
+    worker = (RenderWorker(pipeline.face, args.size, args.size, outputs, stats, renderer_options=view_options(args))
+              if outputs else None)
     period_ns = 1e9 / fps
     wall0 = first_t = None
     shown = skipped = 0

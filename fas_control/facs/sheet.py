@@ -1,4 +1,5 @@
-"""Contact sheet of an AU library: one rendered face per AU at full intensity, labelled, for a person to check."""
+"""Contact sheet of an AU library: one rendered face per AU at full intensity, labelled with its
+number and name, large enough for a person to judge each AU."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -18,7 +19,7 @@ def au_vertices(deformer, library, keys: list[str]):
     for key in keys:
         activations, jaw = resolver.resolve(FaceState(aus={key: 1.0}))
         number = int(key.lstrip("LR"))
-        out.append((f"AU{key} {library.aus[number].name}", deformer.deform(activations, jaw=jaw)))
+        out.append((f"AU{key}\n{library.aus[number].name}", deformer.deform(activations, jaw=jaw)))
     return out
 
 
@@ -34,16 +35,21 @@ def save_image(image, path) -> Path:
     return path
 
 
-def write_au_sheet(face_spec: str, library_path, out_path, size: int = 256, resolution: int | None = None,
-                   keys: list[str] | None = None) -> Path:
-    """Render every AU of the library on the face and write the labelled sheet to `out_path`."""
+SHEET_CELL = 360  # pixels per face: wrinkles, lids and lip shapes readable at 100 %
+
+
+def write_au_sheet(face_spec: str, library_path, out_path, size: int | None = None, resolution: int | None = None,
+                   keys: list[str] | None = None, view: str = "front", zoom: float = 1.0) -> Path:
+    """Render every AU of the library on the face (`size` px cells, default SHEET_CELL; camera
+    `view` and `zoom` as Renderer) and write the labelled sheet to `out_path`."""
     from ..render import Renderer, contact_sheet
 
     face, _rig, deformer = load_deformer(face_spec, resolution)
     library = load_library(library_path, deformer.muscle_names)
     keys = keys if keys is not None else [str(n) for n in library.aus]
     frames = au_vertices(deformer, library, keys)
-    renderer = Renderer(face, size, size)
+    size = SHEET_CELL if size is None else int(size)
+    renderer = Renderer(face, size, size, view=view, zoom=zoom)
     try:
         images = [renderer.render(vertices) for _, vertices in frames]
     finally:

@@ -37,8 +37,9 @@ class LiveSummary:
 class RenderWorker:
     """The one thread that owns the GL context: renders the latest submitted vertices, newest wins."""
 
-    def __init__(self, face, width: int, height: int, outputs, stats: LiveStats):
+    def __init__(self, face, width: int, height: int, outputs, stats: LiveStats, renderer_options: dict | None = None):
         self._face, self._size, self._outputs, self._stats = face, (width, height), list(outputs), stats
+        self._renderer_options = dict(renderer_options or {})  # Renderer keywords: view, zoom
         self._cond = threading.Condition()
         self._job = None
         self._rendering = False
@@ -68,7 +69,7 @@ class RenderWorker:
         from fas_control.render import Renderer
 
         try:
-            renderer = Renderer(self._face, self._size[0], self._size[1])
+            renderer = Renderer(self._face, self._size[0], self._size[1], **self._renderer_options)
         except BaseException as exc:  # reported to the constructor's caller
             self._error = exc
             self._ready.set()

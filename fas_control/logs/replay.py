@@ -221,7 +221,7 @@ def state_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed
 
 
 def render_to_video(frames, face, out, fps: float, size: int, platform: str | None = None,
-                    total: int | None = None, progress: bool = False) -> int:
+                    total: int | None = None, progress: bool = False, renderer_options: dict | None = None) -> int:
     """Render (k, t_ns, vertices) frames in this thread and encode them on another (a small bounded
     queue keeps order and memory), to an MP4 or a PNG folder. Returns the number of frames written."""
     import queue
@@ -248,7 +248,7 @@ def render_to_video(frames, face, out, fps: float, size: int, platform: str | No
     encoder.start()
     count = 0
     try:
-        with Renderer(face, size, size, platform=platform) as renderer, \
+        with Renderer(face, size, size, platform=platform, **(renderer_options or {})) as renderer, \
                 tqdm(total=total, unit="frame", disable=not progress, file=sys.stderr, desc="replay") as bar:
             for _, _, vertices in frames:
                 if failure:

@@ -51,8 +51,9 @@ PART_MATERIALS = {
     "teeth": ((0.78, 0.74, 0.62), (0.28, 0.90, 0.35, 0.70)),
     "tongue": ((0.55, 0.17, 0.17), (0.35, 1.00, 1.0, 0.50)),
     "mouth_inner": ((0.24, 0.055, 0.055), (0.45, 0.70, 0.6, 0.30)),
+    "nostril": ((0.10, 0.035, 0.03), (0.70, 0.40, 0.6, 0.35)),
 }
-SOFT_EDGED = ("lips", "brow", "hair")  # parts whose edge on the skin is blended, not cut
+SOFT_EDGED = ("lips", "brow", "hair", "nostril")  # parts whose edge on the skin is blended, not cut
 EYEBALL_MATERIAL = (0.12, 1.20, 0.25, 1.0)  # wet: a small, sharp highlight (static: lit per pixel)
 DARK_MATERIAL = (0.9, 0.3, 0.0, 0.6)  # socket and mouth bag
 
