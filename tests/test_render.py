@@ -469,12 +469,23 @@ def test_look_along_points_minus_z_along_direction():
 
 
 def test_eyeball_looks_forward_with_dark_pupil():
-    vertices, faces, colors = eyeball(np.array([1.0, 2.0, 3.0]), 0.5)
+    vertices, faces, colors = eyeball(np.array([1.0, 2.0, 3.0]), 0.5, cornea=None)
     front = np.argmax(vertices[:, 2])
     back = np.argmin(vertices[:, 2])
     np.testing.assert_allclose(colors[front], PUPIL_COLOR)
     np.testing.assert_allclose(colors[back], SCLERA_COLOR)
     np.testing.assert_allclose(np.linalg.norm(vertices - [1, 2, 3], axis=1), 0.5)
+
+
+def test_cornea_bulges_over_the_iris_only():
+    iris = np.radians(20)
+    flat, _, colors = eyeball(np.zeros(3), 1.0, iris_angle=iris, cornea=None)
+    bulged, _, _ = eyeball(np.zeros(3), 1.0, iris_angle=iris)
+    radius = np.linalg.norm(bulged, axis=1)
+    angle = np.arccos(np.clip(flat[:, 2], -1, 1))
+    np.testing.assert_allclose(radius[angle > iris + np.radians(1)], 1.0)  # the sclera stays on the ball
+    assert radius[np.argmax(flat[:, 2])] > 1.03  # the front of the cornea stands out
+    assert (radius >= 1.0 - 1e-9).all()
 
 
 def test_bowl_opens_toward_the_viewer_and_faces_inward():
@@ -632,3 +643,220 @@ def test_msaa_smooths_edges_only(face, renderer):
     difference = np.abs(image.astype(int) - plain).sum(axis=2)
     assert difference.any()
     assert difference.mean() < 3.0
+
+
+# ---------------------------------------------------------------- views, zoom, materials
+
+
+def project(layout, point, size):
+    """(row, column) of a world point in a size x size render with `layout`'s camera."""
+    x, y, z, _ = np.linalg.inv(layout.camera_pose) @ np.append(point, 1.0)
+    focal = size / 2 / np.tan(layout.y_fov / 2)
+    return int(np.floor(size / 2 - focal * y / -z)), int(np.floor(size / 2 + focal * x / -z))
+
+
+def test_views_turn_the_camera_about_the_head(default_face):
+    """front: the nose tip near the middle of its row; profile: the nose is the silhouette's tip,
+    sticking out past the lips and the brow; three-quarter in between."""
+    from fas_control.render import Renderer
+
+    size = 160
+    images, offsets = {}, {}
+    for view in ("front", "three-quarter", "profile"):
+        with Renderer(default_face, size, size, view=view) as renderer:
+            image = renderer.render()
+            layout = renderer.face_scene.layout
+        mask = background_mask(image)
+        images[view] = image
+        row, col = project(layout, default_face.landmark_position("nose_tip"), size)
+        assert mask[row, col - 1:col + 2].any(), view
+        covered = np.flatnonzero(mask[row])
+        offsets[view] = (col - (covered[0] + covered[-1]) / 2) / (covered[-1] - covered[0])
+        if view == "profile":
+            def front_edge(name):
+                return np.flatnonzero(mask[project(layout, default_face.landmark_position(name), size)[0]]).max()
+            assert front_edge("nose_tip") >= covered.max() - 1
+            assert front_edge("nose_tip") > front_edge("upper_lip_center") + 3
+            assert front_edge("nose_tip") > front_edge("forehead_center") + 3
+    assert abs(offsets["front"]) < 0.1
+    assert offsets["profile"] > 0.4
+    assert abs(offsets["front"]) + 0.1 < abs(offsets["three-quarter"]) < abs(offsets["profile"]) - 0.1
+    for a, b in [("front", "three-quarter"), ("three-quarter", "profile"), ("front", "profile")]:
+        assert np.abs(images[a].astype(int) - images[b]).mean() > 3, (a, b)
+
+
+def test_zoom_magnifies_the_head(face):
+    from fas_control.render import Renderer
+
+    widths = {}
+    for zoom in (0.5, 1.0):
+        with Renderer(face, SIZE, SIZE, zoom=zoom) as renderer:
+            cols = np.flatnonzero(background_mask(renderer.render()).any(axis=0))
+        widths[zoom] = cols[-1] - cols[0] + 1
+    assert widths[0.5] == pytest.approx(widths[1.0] / 2, rel=0.12)
+    with Renderer(face, SIZE, SIZE, zoom=3.0) as renderer:
+        assert background_mask(renderer.render()).mean() > 0.85  # the head fills the picture
+
+
+def test_bad_view_and_zoom_are_refused(face):
+    from fas_control.render import Renderer
+
+    with pytest.raises(ValueError, match="view"):
+        Renderer(face, 32, 32, view="top")
+    for zoom in (0, -1, float("nan")):
+        with pytest.raises(ValueError, match="zoom"):
+            Renderer(face, 32, 32, zoom=zoom)
+
+
+def with_extra(face, vertices, faces, **fields):
+    """`face` plus extra skin geometry appended (landmarks and parts keep their indices)."""
+    out = Face(face.name, np.vstack([face.vertices, vertices]),
+               np.vstack([face.faces, np.asarray(faces) + len(face.vertices)]), dict(face.landmarks),
+               dict(face.parts))
+    for name, value in fields.items():
+        setattr(out, name, value)
+    return out
+
+
+def plate(center, half, z, flip=False):
+    """Two triangles: a square of half-size `half` at depth z facing +z (or -z)."""
+    x, y = center
+    vertices = np.array([[x - half, y - half, z], [x + half, y - half, z], [x + half, y + half, z],
+                         [x - half, y + half, z]])
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    return vertices, faces[:, ::-1] if flip else faces
+
+
+def test_camera_frames_the_head_not_whatever_else_is_in_the_mesh(default_face):
+    chin = default_face.landmark_position("chin")
+    height = default_face.landmark_position("eye_center_left")[1] - chin[1]
+    body = with_extra(default_face, *plate((chin[0], chin[1] - 4 * height), 3 * height, chin[2] - height))
+    plain, framed = layout_face(default_face, 128, 128), layout_face(body, 128, 128)
+    np.testing.assert_allclose(framed.camera_pose, plain.camera_pose)
+    whole_box, _, _ = frame_camera(body.vertices, 1.0)
+    assert not np.allclose(whole_box, plain.camera_pose)  # the shoulders would have changed the framing
+    left, right = (project(plain, default_face.landmark_position(f"eye_outer_corner_{s}"), 128)[1]
+                   for s in ("left", "right"))
+    assert abs(left - right) > 0.25 * 128  # the head, not a speck in a big picture
+
+
+def test_part_materials_colour_the_skin():
+    """Each part (here the top half of a sphere) colours and textures the skin: its pole takes the
+    part's colour and material, the other pole stays skin."""
+    from fas_control.render.scene import PART_MATERIALS, SKIN_COLOR, SKIN_MATERIAL, skin_colors, skin_materials
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    top = np.flatnonzero(vertices[faces].mean(axis=1)[:, 1] > 0)
+    pole, other = np.argmax(vertices[:, 1]), np.argmin(vertices[:, 1])
+
+    def part(name):
+        face = Face("parts", vertices, faces, {}, parts={name: top})
+        return skin_colors(face)[:, :3] * SKIN_COLOR, skin_materials(face)
+
+    (teeth, _), (tongue, _), (brow, _), (lash, _), (hair, _) = (
+        part(n) for n in ("teeth_upper", "tongue", "brow_left", "lash_right", "hair"))
+    (lips, lips_material), (cavity, cavity_material) = part("lips"), part("mouth_inner")
+    assert teeth[pole].min() > 0.55 and np.ptp(teeth[pole]) < 0.2  # off-white
+    assert tongue[pole][0] > 2 * tongue[pole][1] and tongue[pole][0] > 0.4  # pink-red
+    assert brow[pole].max() < 0.1 and lash[pole].max() < 0.05 and hair[pole].max() < 0.1  # dark hair
+    assert cavity[pole].max() < 0.3 and cavity[pole][0] > 3 * cavity[pole][2]  # dark red
+    assert lips_material[pole, 0] < SKIN_MATERIAL[0] - 0.1  # wet: smoother than skin
+    assert cavity_material[pole, 3] < 0.5  # the cavity gets little direct light
+    np.testing.assert_allclose(teeth[other], SKIN_COLOR)
+    np.testing.assert_allclose(lips_material[other], SKIN_MATERIAL)
+    assert skin_colors(Face("bare", vertices, faces, {}, parts={"eye_left": top})) is None
+    assert set(PART_MATERIALS) >= {"lips", "brow", "lash", "hair", "teeth", "tongue", "mouth_inner"}
+
+
+def test_skin_shading_bleeds_warm_light_past_the_terminator(face):
+    """Where the metallic-roughness shading falls dark, the skin shading stays lit and redder."""
+    from fas_control.render import Renderer
+
+    with Renderer(face, SIZE, SIZE, shading="pbr") as pbr, Renderer(face, SIZE, SIZE) as skin:
+        flat, warm = pbr.render().astype(float), skin.render().astype(float)
+    mask = background_mask(flat.astype(np.uint8))
+    dark = mask & (luminance(flat) < np.percentile(luminance(flat)[mask], 15))
+    assert dark.sum() > 20
+    assert luminance(warm)[dark].mean() > luminance(flat)[dark].mean() + 5
+    ratio = lambda image: (image[dark, 0] / np.maximum(image[dark, 1], 1)).mean()  # noqa: E731
+    assert ratio(warm) > ratio(flat) + 0.05
+
+
+def test_wet_lips_shine_more_than_skin(face):
+    from fas_control.render import Renderer
+
+    wet = Face(face.name, face.vertices, face.faces, face.landmarks, parts={"lips": np.arange(len(face.faces))})
+    peaks = {}
+    for name, subject in (("skin", face), ("lips", wet)):
+        with Renderer(subject, SIZE, SIZE, parts=False) as renderer:
+            image = renderer.render()
+        lum = luminance(image)[background_mask(image)]
+        peaks[name] = lum.max() - np.median(lum)
+    assert peaks["lips"] > peaks["skin"] + 15
+
+
+def test_eyes_have_a_wet_highlight(default_face):
+    from fas_control.render import Renderer
+
+    size = 256
+    with Renderer(default_face, size, size, zoom=3.0) as renderer:
+        image = renderer.render()
+        layout = renderer.face_scene.layout
+    row, col = project(layout, default_face.landmark_position("eye_center_left"), size)
+    eye = image[max(row - 25, 0):row + 25, max(col - 35, 0):col + 35].astype(int)
+    assert (eye.min(axis=2) >= 245).sum() >= 2  # a near-white catchlight
+    assert (eye.max(axis=2) < 60).sum() >= 20  # and the pupil
+
+
+def eyeballs_of(face):
+    """Face.eyeballs for `face` where the old layout puts them (centre, radius)."""
+    out = {}
+    for side in ("left", "right"):
+        ball = eye_parts(face, side)[0].vertices
+        center = (ball.max(axis=0) + ball.min(axis=0)) / 2
+        out[side] = (center, float((ball[:, 0].max() - ball[:, 0].min()) / 2))
+    return out
+
+
+def test_given_eyeballs_show_inside_a_closed_head(default_face):
+    """A face that places its own eyeballs gets them depth-tested: the back of a closed head (here a
+    plate behind the face) no longer hides them, and a lid pushed a little into the eyeball still
+    covers it. The old trick (parts always behind the skin) would show the plate in the eye."""
+    from fas_control.render import Renderer
+    from fas_control.render.scene import given_eyeball
+
+    size = 192
+    low, high = default_face.vertices.min(axis=0), default_face.vertices.max(axis=0)
+    back = plate(((low[0] + high[0]) / 2, (low[1] + high[1]) / 2), float((high - low).max()), low[2] - 0.5)
+    eyeballs = eyeballs_of(default_face)
+    closed_old = with_extra(default_face, *back)
+    closed_new = with_extra(default_face, *back, eyeballs=eyeballs)
+    assert given_eyeball(closed_new, "left")[1] == pytest.approx(eyeballs["left"][1])
+    images = {}
+    for name, subject in (("old", closed_old), ("new", closed_new)):
+        with Renderer(subject, size, size) as renderer:
+            images[name] = renderer.render()
+            if name == "new":
+                layout = renderer.face_scene.layout
+                assert layout.parts_depth_push == pytest.approx(min(r for _, r in eyeballs.values()))
+                lids = np.unique(default_face.faces[default_face.parts["eye_left"]])
+                center, radius = eyeballs["left"]
+                for name, depth in (("sunk", 0.3), ("buried", 2.5)):
+                    moved = subject.vertices.copy()
+                    moved[lids, 2] -= depth * radius  # the lid dips into the eyeball (or far behind it)
+                    images[name] = renderer.render(moved)
+    pupil = project(layout, eyeballs["left"][0] + [0, 0, eyeballs["left"][1]], size)
+    assert images["new"][pupil].max() < 60  # the pupil
+    assert images["old"][pupil].max() > 100  # the plate (skin) hides it without the depth test
+    row, col = project(layout, center, size)
+    window = (slice(row - 12, row + 12), slice(col - 16, col + 16))
+
+    def eyeball_pixels(image):  # sclera and iris are grey to brown; skin (and lids) red-brown
+        rgb = image[window].astype(int)
+        return int((rgb[:, :, 0] - rgb[:, :, 1] < 30).sum())
+
+    shown = {name: eyeball_pixels(image) for name, image in images.items()}
+    assert shown["new"] > 40
+    assert abs(shown["sunk"] - shown["new"]) <= 0.15 * shown["new"]  # the lids still cover as much
+    assert shown["buried"] > 1.3 * shown["new"]  # lids far behind the eyeball do not show

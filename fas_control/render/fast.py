@@ -94,6 +94,7 @@ layout(location = 3) in vec4 material;  // (roughness, specular, scatter, direct
 uniform mat4 PV;
 #ifdef DEPTH_PUSH
 uniform float depth_push;  // move the depth (not the pixel) this far away from the camera
+uniform vec3 push_origin;  // the camera position
 #endif
 #ifdef PER_VERTEX
 out vec3 frag_rgb;
@@ -107,8 +108,8 @@ out vec4 frag_material;
 void main()
 {
 #ifdef DEPTH_PUSH
-    vec3 ray = position - cam_pos;
-    gl_Position = PV * vec4(cam_pos + ray * (1.0 + depth_push * inversesqrt(dot(ray, ray))), 1.0);
+    vec3 ray = position - push_origin;
+    gl_Position = PV * vec4(push_origin + ray * (1.0 + depth_push * inversesqrt(dot(ray, ray))), 1.0);
 #else
     gl_Position = PV * vec4(position, 1.0);
 #endif
@@ -308,6 +309,7 @@ class FaceDraw:
                     GL.glUniform3f(uniform("light_radiance[0]"), 0.0, 0.0, 0.0)
                 if not dynamic and push > 0:
                     GL.glUniform1f(uniform("depth_push"), push)
+                    GL.glUniform3f(uniform("push_origin"), *scene.get_pose(camera)[:3, 3])
         GL.glUseProgram(0)
         self.skin = self._meshes[0]
         self._draw_fb = self._framebuffer(GL, self.samples, depth=True)

@@ -21,7 +21,7 @@ import trimesh
 BACKGROUND = (0.30, 0.31, 0.33)
 SKIN_COLOR = (0.66, 0.40, 0.30)
 SKIN_ROUGHNESS = 0.62
-SCLERA_COLOR = (0.92, 0.90, 0.86)
+SCLERA_COLOR = (0.80, 0.77, 0.72)
 IRIS_COLOR = (0.28, 0.18, 0.10)
 PUPIL_COLOR = (0.02, 0.02, 0.02)
 MOUTH_COLOR = (0.16, 0.045, 0.05)
@@ -34,6 +34,7 @@ EYEBALL_RADIUS, IRIS_RADIUS, PUPIL_RADIUS = 0.66, 0.21, 0.085  # times the eye o
 GIVEN_IRIS_RADIUS, GIVEN_PUPIL_RADIUS = 0.20, 0.08  # times the corner-to-corner width, for Face.eyeballs
 IRIS_RIM_COLOR = (0.10, 0.065, 0.04)  # the darker limbal ring at the iris's edge
 LID_SHADOW = 0.45  # how much the upper lid darkens the top of the eyeball
+CORNEA_RATIO = 0.6  # cornea radius / eyeball radius (about 7.8 / 12 mm in people)
 FRAME_MARGIN = 1.12
 # The head, for framing: from below the chin (room for an open jaw) to above the skull, in units of
 # the chin-to-eye-line height (the eyes sit about half-way up a head).
@@ -148,12 +149,33 @@ def _point(face, name) -> np.ndarray:
     return face.vertices[face.landmarks[name]]
 
 
-def eyeball(center, radius, iris_angle=np.radians(30), pupil_angle=np.radians(12), sections=64):
+def _cornea(unit: np.ndarray, limbus: float, ratio: float) -> np.ndarray:
+    """Unit-sphere points with the cap inside `limbus` radians of +z moved onto a smaller sphere
+    (radius `ratio`) through the limbus circle: the cornea's bulge, which pulls the lights'
+    highlights onto the iris."""
+    angle = np.arccos(np.clip(unit[:, 2], -1.0, 1.0))
+    ring = np.sin(limbus)
+    if ratio <= ring:
+        return unit
+    center_z = np.cos(limbus) - np.sqrt(ratio ** 2 - ring ** 2)
+    cap_angle = np.arcsin(ring / ratio)
+    inside = angle < limbus
+    phi = angle[inside] / limbus * cap_angle
+    azimuth = np.arctan2(unit[inside, 1], unit[inside, 0])
+    out = unit.copy()
+    out[inside] = np.column_stack([ratio * np.sin(phi) * np.cos(azimuth), ratio * np.sin(phi) * np.sin(azimuth),
+                                   center_z + ratio * np.cos(phi)])
+    return out
+
+
+def eyeball(center, radius, iris_angle=np.radians(30), pupil_angle=np.radians(12), sections=64,
+            cornea: float | None = CORNEA_RATIO):
     """Sphere looking along +z: white sclera, dark iris, black pupil with round, crisp edges.
 
     A surface of revolution about z with a pair of close rings at each colour edge, so the
     iris and pupil are circles (an icosphere's vertex colours give hexagons). The iris darkens
-    toward its rim, and the top of the ball lies in the upper lid's shadow.
+    toward its rim, the top of the ball lies in the upper lid's shadow, and the cornea (radius
+    `cornea` x the ball's, None for none) bulges over the iris.
     """
     edge = np.radians(0.4)
     latitudes = np.unique(np.concatenate([
@@ -168,6 +190,8 @@ def eyeball(center, radius, iris_angle=np.radians(30), pupil_angle=np.radians(12
     colors = np.where((angle < pupil_angle)[:, None], PUPIL_COLOR,
                       np.where((angle < iris_angle)[:, None], iris, SCLERA_COLOR))
     colors = colors * (1.0 - LID_SHADOW * np.clip((unit[:, 1] - 0.15) / 0.6, 0.0, 1.0))[:, None]
+    if cornea is not None:
+        unit = _cornea(unit, iris_angle + 2 * edge, cornea)
     return unit * radius + center, np.asarray(sphere.faces), colors
 
 
@@ -219,6 +243,7 @@ def eye_parts(face, side: str) -> list[StaticPart]:
     eye_center = np.array([center[0], center[1], front_z - 1.02 * radius])
     vertices, faces, colors = eyeball(eye_center, radius, iris_angle=np.arcsin(IRIS_RADIUS * width / radius),
                                       pupil_angle=np.arcsin(PUPIL_RADIUS * width / radius))
+    vertices[:, 2] -= vertices[:, 2].max() - (eye_center[2] + radius)  # the cornea's bulge stays behind the lids
     socket_center = np.array([center[0], center[1], min(inner[2], outer[2]) - 0.05 * width])
     socket_v, socket_f = bowl(socket_center, (0.75 * width, 1.0 * width, 1.1 * radius))
     return [StaticPart(f"eyeball_{side}", vertices, faces, colors, roughness=0.25, material=EYEBALL_MATERIAL),
