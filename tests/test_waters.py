@@ -76,12 +76,17 @@ def test_rig_has_the_papers_muscles(waters):
     face, rig = waters
     d = Deformer(face, rig)
     added = {f"{n}_{s}" for n in ("risorius", "buccinator", "depressor_labii", "mentalis") for s in ("left", "right")}
-    assert len(d.muscle_names) == 23 + len(added) and d.muscle_names[0] == "L_Zygomatic_Major"
+    lids = {f"{n}_{s}" for n in ("eyelid_close", "levator_palpebrae") for s in ("left", "right")}
+    assert len(d.muscle_names) == 23 + len(added) + len(lids) and d.muscle_names[0] == "L_Zygomatic_Major"
+    assert lids <= set(d.muscle_names)
     assert added <= set(d.muscle_names)   # linear muscles added for the EMFACS AUs (docs/facs.md)
     types = [m.type for m in d.rig.muscles]
     assert types.count("linear") == 18 + len(added) and types.count("sheet") == 2
     assert types.count("sphincter_mouth") == 1 and types.count("sphincter_eye") == 2
-    for name, (idx, field) in zip(d.muscle_names, d.unit_displacements()):
+    for muscle, (idx, field) in zip(d.rig.muscles, d.unit_displacements()):
+        name = muscle.name
+        if muscle.type == "eyelid":
+            continue   # applied after the linear field (fas_control/model/eyelid.py)
         assert len(idx) > 3 and np.abs(field).max() > 0.05, f"{name} moves nothing"
     assert d.sides["frontalis_sheet_left"] == "left" and d.sides["L_Zygomatic_Major"] == "right"
 
@@ -150,6 +155,8 @@ def test_waters_zero_is_rest_and_sum_is_linear(waters, combine):
     if combine == "sum":
         rng = np.random.default_rng(4)
         a, b = rng.uniform(0, 1, len(d.muscle_names)), rng.uniform(0, 1, len(d.muscle_names))
+        linear = np.array([m.type != "eyelid" for m in d.rig.muscles])   # the eyelid turn is not linear
+        a, b = a * linear, b * linear
         np.testing.assert_allclose(d.deform_vector(a + b) - face.vertices,
                                    (d.deform_vector(a) - face.vertices) + (d.deform_vector(b) - face.vertices),
                                    atol=1e-12)
