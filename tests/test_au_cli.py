@@ -118,7 +118,7 @@ def test_au_list_reports_config_error_with_line(lib_path, capsys):
 def test_au_list_shipped_default_library(capsys):
     assert main(["au", "list"]) == 0
     numbers = [int(line.split()[0]) for line in capsys.readouterr().out.splitlines()[1:]]
-    assert numbers == [1, 2, 4, 6, 7, 9, 10, 12, 15, 23, 24, 25, 26, 27, 43, 45, 46]
+    assert numbers == [1, 2, 4, 5, 6, 7, 9, 10, 12, 14, 15, 16, 17, 20, 23, 24, 25, 26, 27, 43, 45, 46]
 
 
 # --- with the real face model and renderer ---------------------------------------------------------
@@ -165,12 +165,24 @@ def test_expression_forms_give_the_same_face(tmp_path):
 
 
 def test_expression_emotion_preset_warns_about_missing_au(tmp_path, capsys):
-    out = tmp_path / "surprise.npz"
-    assert main(["expression", "surprise", "--out", str(out)]) == 0
-    assert "AU 5" in capsys.readouterr().out and out.exists()
+    emotions = tmp_path / "emotions.toml"
+    emotions.write_text('[emotion]\nodd = "1+2+44"\n')
+    out = tmp_path / "odd.npz"
+    assert main(["expression", "odd", "--emotions", str(emotions), "--out", str(out)]) == 0
+    assert "AU 44" in capsys.readouterr().out and out.exists()
 
 
-@pytest.mark.parametrize("text, message", [("6+14", "has no AU 14"), ("6++12", "empty term"), ("12Z", "'Z'")])
+@pytest.mark.parametrize("face", ["default", "waters"])
+@pytest.mark.parametrize("preset", ["happiness", "sadness", "surprise", "fear", "anger", "disgust", "contempt"])
+def test_shipped_presets_print_no_warning(tmp_path, capsys, request, face, preset):
+    if face == "waters":
+        face = f"waters:{request.getfixturevalue('waters_dir')}"
+    assert main(["expression", preset, "--face", face, "--out", str(tmp_path / "x.npz")]) == 0
+    captured = capsys.readouterr()
+    assert "warning" not in captured.out + captured.err
+
+
+@pytest.mark.parametrize("text, message", [("6+44", "has no AU 44"), ("6++12", "empty term"), ("12Z", "'Z'")])
 def test_expression_rejects_bad_or_missing(tmp_path, capsys, text, message):
     out = tmp_path / "x.npz"
     assert main(["expression", text, "--out", str(out)]) == 2
