@@ -28,6 +28,7 @@ BLUR = 1.0            # lateral blur half-width per unit height above the margin
 QUADRATURE = 15       # samples of the lateral blur
 FADE_SLOPE = 1.875    # max |d/dt| of 1 - smootherstep(t)
 RAISE_SAFETY = 0.6    # the raise turn stays below this fraction of the fold limit
+RADIAL_START, RADIAL_END = 0.3, 0.8  # the turn fades out this far off the lid sphere (of its radius)
 
 
 @dataclass
@@ -89,6 +90,19 @@ def boundary_chain(graph, vertices, start, end, avoid):
     return np.array(path[::-1])
 
 
+def _surface_distance(vertices, faces, index, sources):
+    """Shortest edge-path length from `sources` (positions in `index`) within the vertex set `index`."""
+    local = np.full(len(vertices), -1)
+    local[index] = np.arange(len(index))
+    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = local[edges]
+    edges = edges[(edges >= 0).all(axis=1)]
+    lengths = np.linalg.norm(vertices[index[edges[:, 0]]] - vertices[index[edges[:, 1]]], axis=1)
+    graph = sp.coo_matrix((lengths, (edges[:, 0], edges[:, 1])), shape=(len(index), len(index))).tocsr()
+    dist = dijkstra(graph, directed=False, indices=sources, min_only=True)
+    return np.where(np.isfinite(dist), dist, np.inf)
+
+
 def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index=()):
     """An EyelidField for one aligned `eyelid` muscle on a face (`exclude`: vertices never moved)."""
     centre = np.asarray(params["centre"], dtype=np.float64)
@@ -132,8 +146,12 @@ def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index
     height = phi_all - np.interp(s_all, s_u, phi_u)
     lateral_pad = BLUR * reach * rho_mean
     rho_ref = np.interp(s_all, s_u, rho_u)
-    cand = ((height >= 0.0) & (height < reach) & (s_all > s_u[0] - lateral_pad) & (s_all < s_u[-1] + lateral_pad)
-            & (np.abs(rho_all - rho_ref) < 0.5 * rho_mean) & (phi_all < 0.5 * np.pi))
+    # off the lid sphere (the fold under the brow, the nose side) the turn fades out with the
+    # radial offset: C2 from RADIAL_START to RADIAL_END (fractions of the lid radius)
+    offset = np.abs(rho_all - rho_ref) / rho_mean
+    radial = 1.0 - smootherstep((offset - RADIAL_START) / (RADIAL_END - RADIAL_START))
+    cand = ((height >= 0.0) & (height < 2.0 * reach) & (s_all > s_u[0] - lateral_pad) & (s_all < s_u[-1] + lateral_pad)
+            & (radial > 0) & (phi_all < 0.5 * np.pi))
     cand[list(exclude)] = False
     cand[list(jaw_index)] = False
     cand[lower] = False
@@ -141,7 +159,13 @@ def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index
     index = np.flatnonzero(cand)
     h = np.clip(height[index], 0.0, None)
     h[np.isin(index, upper)] = 0.0
-    fade = 1.0 - smootherstep(h / reach)
+    # the fade runs along the skin: graph distance from the upper margin over the lid region's
+    # edges (a fold under the brow counts its full depth, so the stretch spreads over it)
+    along = _surface_distance(vertices, faces, index, np.flatnonzero(np.isin(index, upper)))
+    fade = (1.0 - smootherstep(along / float(params["reach"]))) * radial[index]
+    fade[np.isin(index, upper)] = 1.0
+    keep = fade > 0
+    index, h, fade = index[keep], h[keep], fade[keep]
     xi = np.linspace(-1.0, 1.0, QUADRATURE)
     s_q = s_all[index][:, None] + BLUR * (h * rho_mean)[:, None] * xi[None, :]
     hats = _hat_matrix(s_q.ravel(), s_u)

@@ -44,7 +44,7 @@ def interior_edges(faces):
 @dataclass
 class Health:
     flipped: int          # triangles whose normal reverses against rest
-    crease: float         # worst change of the dihedral angle over interior edges (degrees)
+    crease: float         # worst growth of the dihedral angle over interior edges (degrees): a new crease
     crossings: int        # upper margin vertices below the lower margin (lips and lids)
 
 
@@ -102,5 +102,5 @@ class HealthCheck:
         normals, area = _normals(np.asarray(vertices), self.faces)
         dots = np.einsum("ij,ij->i", normals[self.keep], self.rest_normals[self.keep])
         flipped = int(np.sum((dots < 0) & (area[self.keep] > 0)))
-        change = np.abs(self._dihedral(normals) - self.rest_dihedral)
+        change = self._dihedral(normals) - self.rest_dihedral  # a fold that flattens is no new crease
         return Health(flipped, float(change.max()) if len(change) else 0.0, self.crossings(vertices))

@@ -3,7 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .muscles import smootherstep
+from .muscles import hermite, smootherstep
+
+SHAPES = ("rays", "rounded")
+SIDE_FALLOFF = 2.0  # rounded shape: the band is this much wider one half-width beyond the corners
+CORNER_ROUND = 0.3  # rounded shape: the last 2 x this of the half-width rounds (C1) into the corner
 
 
 def rotation_matrix(axis, degrees: float) -> np.ndarray:
@@ -24,18 +28,21 @@ def opening_heights(lateral_coords, corners_2d, middle_2d):
     return np.interp(lateral_coords, xs, ys), c0, c1
 
 
-def jaw_weights(points, corners, middle, up, forward, margin, falloff, lateral_falloff=None):
+def jaw_weights(points, corners, middle, up, forward, margin, falloff, shape="rays"):
     """Region and weight rule: (indices of jaw vertices, their weights in [0, 1]).
 
     The opening line runs corner - middle - corner in the front plane (lateral, up), flat beyond
-    the corners. A vertex is in the jaw if it lies more than `margin` below that line. Its weight
-    is a C2 ramp (smootherstep) of its scaled distance to the two rays that run outward from the
-    (margin-lowered) corners: depth below a ray over `falloff`, and between the corners the
-    offset from the corner with its lateral part over `lateral_falloff` (default `falloff`; a
-    shorter one lets the lower lip drop nearly whole, a rounded opening rather than a V). 0 at the
-    corners, continuous everywhere except across the opening between the corners.
+    the corners. A vertex is in the jaw if it lies more than `margin` below that line.
+    `rays` (the paper's rule): the weight is a C2 ramp (smootherstep) of the distance to the two
+    rays running outward from the (margin-lowered) corners, over `falloff`.
+    `rounded`: with t the lateral position (-1 and 1 at the corners) and d the depth below the
+    line, w = 1 - L(t) (1 - S(d / b)), b = falloff (growing C2 to SIDE_FALLOFF x falloff beyond the corners), L(t) = t^2 rounded C1 into 1 at the corners and 1
+    beyond, S the C2 ramp: the lower lip drops as a parabola (a rounded opening, not a V), the
+    middle of the lip and the chin below it move whole. Both: 0 at the corners, continuous
+    everywhere except across the opening between the corners.
     """
-    lateral_falloff = falloff if lateral_falloff is None else lateral_falloff
+    if shape not in SHAPES:
+        raise ValueError(f"jaw weight shape must be one of {SHAPES}, not {shape!r}")
     up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
     forward = np.asarray(forward, dtype=np.float64)
     forward = forward - (forward @ up) * up
@@ -47,13 +54,20 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, lateral_f
     m2 = np.asarray(middle, dtype=np.float64) @ basis
     heights, c0, c1 = opening_heights(p2[:, 0], c2, m2)
     below = p2[:, 1] < heights - margin
-    c0 = c0 - [0.0, margin]
-    c1 = c1 - [0.0, margin]
-    scale = np.array([lateral_falloff, falloff])
-    depth0, depth1 = np.abs(p2[:, 1] - c0[1]) / falloff, np.abs(p2[:, 1] - c1[1]) / falloff
-    to_ray0 = np.where(p2[:, 0] < c0[0], depth0, np.hypot(*((p2 - c0) / scale).T))
-    to_ray1 = np.where(p2[:, 0] > c1[0], depth1, np.hypot(*((p2 - c1) / scale).T))
-    weight = smootherstep(np.minimum(to_ray0, to_ray1))
+    if shape == "rounded":
+        half = 0.5 * (c1[0] - c0[0])
+        t = np.abs(p2[:, 0] - 0.5 * (c0[0] + c1[0])) / half
+        t0 = 1.0 - 2.0 * CORNER_ROUND
+        L = np.where(t < t0, t * t, np.where(t < 1.0, hermite(t, t0, 1.0, t0 * t0, 2.0 * t0, 1.0, 0.0), 1.0))
+        depth = heights - margin - p2[:, 1]
+        band = falloff * (1.0 + (SIDE_FALLOFF - 1.0) * smootherstep(t - 1.0))  # wider on the jaw's sides
+        weight = 1.0 - L * (1.0 - smootherstep(depth / band))
+    else:
+        c0 = c0 - [0.0, margin]
+        c1 = c1 - [0.0, margin]
+        to_ray0 = np.where(p2[:, 0] < c0[0], np.abs(p2[:, 1] - c0[1]), np.hypot(*(p2 - c0).T))
+        to_ray1 = np.where(p2[:, 0] > c1[0], np.abs(p2[:, 1] - c1[1]), np.hypot(*(p2 - c1).T))
+        weight = smootherstep(np.minimum(to_ray0, to_ray1) / falloff)
     index = np.flatnonzero(below & (weight > 0))
     return index, weight[index]
 

@@ -37,7 +37,7 @@ _OPTIONAL = {
 POINT_FIELDS = {"head", "tail", "centre", "attachment", "insertion", "pivot"}
 VECTOR_FIELDS = {"major_axis", "normal", "axis", "up", "forward"}
 LENGTH_FIELDS = {"fall_start", "fall_end", "length", "width", "semi_major", "semi_minor",
-                 "margin_length", "falloff", "reach", "lateral_falloff"}
+                 "margin_length", "falloff", "reach"}
 _JAW_FIELDS = {"pivot", "axis", "up", "forward", "degrees_per_unit", "region", "weight", "overrides"}
 _TOP_FIELDS = {"name", "scale", "landmarks", "muscle", "jaw", "linear_from", "description"}
 
@@ -106,8 +106,8 @@ class Rig:
         jaw = None
         if self.jaw is not None:
             jaw = replace(self.jaw, **{k: value(k, getattr(self.jaw, k)) for k in
-                                       ("pivot", "axis", "up", "forward", "margin_length", "falloff",
-                                        "lateral_falloff") if getattr(self.jaw, k) is not None})
+                                       ("pivot", "axis", "up", "forward", "margin_length", "falloff"
+                                       )})
         return replace(self, muscles=muscles, jaw=jaw, landmarks=landmarks,
                        scale=self.scale * scale if not self.aligned else self.scale,
                        unit=(self.unit * scale) if unit is None else unit,
@@ -417,10 +417,10 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         if not isinstance(below, str):
             check.error(at("region"), "jaw: region.below", "must be \"mouth_opening\" or a landmark name")
         margin = check.number(region.get("margin", 0.0), at("region"), "jaw: region.margin", low=0)
-    lateral = None
-    if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle", "lateral_falloff"}:
+    shape = "rays"
+    if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle", "shape"}:
         check.error(at("weight"), "jaw: weight", "must be { corners = [NAME, NAME], falloff = NUMBER, "
-                    "lateral_falloff = NUMBER, middle = [NAME, ...] }")
+                    "middle = [NAME, ...], shape = \"rays\" | \"rounded\" }")
     else:
         corners = weight.get("corners", ["mouth_corner_left", "mouth_corner_right"])
         if not (isinstance(corners, list) and len(corners) == 2 and all(isinstance(c, str) for c in corners)):
@@ -429,9 +429,9 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         if not (isinstance(middle, list) and all(isinstance(c, str) for c in middle)):
             check.error(at("weight"), "jaw: weight.middle", "must be a list of landmark names")
         falloff = check.number(weight.get("falloff", 1.5), at("weight"), "jaw: weight.falloff", low=0, low_open=True)
-        if "lateral_falloff" in weight:
-            lateral = check.number(weight["lateral_falloff"], at("weight"), "jaw: weight.lateral_falloff",
-                                   low=0, low_open=True)
+        shape = weight.get("shape", "rays")
+        if shape not in ("rays", "rounded"):
+            check.error(at("weight"), "jaw: weight.shape", f"must be \"rays\" or \"rounded\", not {shape!r}")
     overrides = []
     raw_over = raw.get("overrides", [])
     if not isinstance(raw_over, list):
@@ -448,7 +448,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
     if len(check.errors) > n_errors:
         return None
     return Jaw(pivot, vectors["axis"], vectors["up"], vectors["forward"], dpu, below, margin,
-               tuple(corners), tuple(middle), falloff, overrides, start, lateral)
+               tuple(corners), tuple(middle), falloff, overrides, start, shape)
 
 
 def parse_rig(text: str, path: str = "<rig>") -> Rig:

@@ -45,4 +45,4 @@ class Jaw:
     falloff: float
     overrides: list[tuple[int, float]]
     line: int = 0
-    lateral_falloff: float | None = None  # inward from the corners (None: the same as falloff)
+    shape: str = "rays"  # weight rule: "rays" (the paper's) or "rounded" (jaw.py)
