@@ -7,7 +7,8 @@ Every figure is printed next to a baseline measured in the same run, as a ratio:
 - the per-frame breakdown at 512 px for the default resolution and a lighter live one: deform
   (`sum`, every muscle active, a new activation every frame), VertexNormals (the call Renderer.render
   makes, its "area" weighting), Renderer.render (normals included) and the frame rate they allow, vs
-  the frame period;
+  the frame period and issue 10's budget (deform + render <= 12 ms); render with the skin shading
+  vs the plain metallic-roughness shading ("pbr") in the same run;
 - input-to-rendered-frame latency, p50 and p99, from the moment the simulated serial box (a real pty,
   sim/serial_box.py) writes the bytes of a step change until the render thread hands the first frame
   that includes the step to the outputs, through the real SerialReader, mapping, AU resolver,
@@ -21,6 +22,7 @@ Targets (issue 7, a 2-core machine without a GPU): 60 fps at 512x512 for the def
 latency under one frame period plus 5 ms.
 
     .venv/bin/python bench/live.py [--quick] [--frames 10000] [--live-resolution 8000] [--gl egl|osmesa]
+    .venv/bin/python bench/live.py --breakdown-only [--view three-quarter]   # issue 10's 12 ms budget
 """
 from __future__ import annotations
 
@@ -49,6 +51,7 @@ from fas_control.render.gl import choose_platform  # noqa: E402
 
 FPS = 60.0
 SIZES = (256, 512, 1024)
+BUDGET_MS = 12.0  # issue 10: deform + normals + draw at 512 px, default face, 2 cores, no GPU
 
 
 # --- timing helpers ------------------------------------------------------------------------------
@@ -62,6 +65,22 @@ def median_ms(fn, frames: int, warmup: int = 2) -> float:
         fn(i)
         times.append(time.perf_counter() - start)
     return float(np.median(times) * 1e3)
+
+
+def interleaved_ms(fns, frames: int, block: int = 5) -> list[float]:
+    """Median ms per call of each fn(i), timed in alternating blocks of `block` calls, so a busy
+    neighbour slows each about equally (the ratio between them is the figure to trust)."""
+    times = [[] for _ in fns]
+    for fn in fns:
+        fn(0)
+        fn(1)
+    for start in range(0, max(frames, block), block):
+        for fn, out in zip(fns, times):
+            for i in range(start, start + block):
+                t0 = time.perf_counter()
+                fn(i)
+                out.append(time.perf_counter() - t0)
+    return [float(np.median(t) * 1e3) for t in times]
 
 
 def wobbles(face, n: int = 8) -> list[np.ndarray]:
@@ -107,8 +126,9 @@ def frame_normals(renderer, normals):
     return normals.area_sums if fast and normals.weighting == "area" else normals
 
 
-def breakdown(resolution: int | None, size: int, frames: int) -> dict:
-    """deform (sum), normals, render (normals included) in ms at `size` for the default face."""
+def breakdown(resolution: int | None, size: int, frames: int, view: str = "front") -> dict:
+    """deform (sum), normals, render (normals included) in ms at `size` for the default face, with
+    the skin shading and, as the same run's baseline, the plain metallic-roughness one ("pbr")."""
     from fas_control.model import Deformer, load_face
     from fas_control.render import Renderer, VertexNormals
 
@@ -121,13 +141,33 @@ def breakdown(resolution: int | None, size: int, frames: int) -> dict:
         poses.append((acts, 1.0 + 0.8 * np.sin(0.2 * k)))
     deform_ms = median_ms(lambda i: deformer.deform(*poses[i % len(poses)]), max(frames, 50))
     shapes = [deformer.deform(*p) for p in poses]
-    with Renderer(face, size, size) as renderer:
+    with Renderer(face, size, size, view=view) as renderer, \
+            Renderer(face, size, size, view=view, shading="pbr") as plain:
         weighting = getattr(getattr(renderer, "_normals", None), "weighting", "area")
         normals = frame_normals(renderer, VertexNormals(face.faces, len(face.vertices), weighting=weighting))
         normals_ms = median_ms(lambda i: normals(shapes[i % len(shapes)]), max(frames, 50))
-        render_ms = median_ms(lambda i: renderer.render(shapes[i % len(shapes)]), frames)
+        render_ms, pbr_ms = interleaved_ms([lambda i: renderer.render(shapes[i % len(shapes)]),
+                                            lambda i: plain.render(shapes[i % len(shapes)])], frames)
     return {"vertices": len(face.vertices), "resolution": resolution, "deform": deform_ms, "normals": normals_ms,
-            "render": render_ms}
+            "render": render_ms, "render_pbr": pbr_ms}
+
+
+def print_breakdown(parts, period_ms: float) -> None:
+    """The breakdown table: skin shading against the pbr baseline of the same run, and the 12 ms budget."""
+    print(f"per-frame breakdown at 512x512 (median ms; frame period {period_ms:.2f} ms; budget "
+          f"deform + render <= {BUDGET_MS:g} ms):")
+    print(f"{'vertices':>9s} {'deform':>8s} {'normals':>8s} {'render':>8s} {'(draw)':>8s} {'pbr':>8s} "
+          f"{'skin/pbr':>8s} {'total':>8s} {'fps':>7s} {'fps 2-thr':>9s} {'budget':>7s} {'60 fps':>7s}")
+    for p in parts:
+        total = p["deform"] + p["render"]
+        pipelined = max(p["deform"], p["render"])  # loop thread deforms while the render thread draws
+        print(f"{p['vertices']:9d} {p['deform']:8.2f} {p['normals']:8.2f} {p['render']:8.2f} "
+              f"{p['render'] - p['normals']:8.2f} {p['render_pbr']:8.2f} {p['render'] / p['render_pbr']:8.2f} "
+              f"{total:8.2f} {1e3 / total:7.1f} {1e3 / pipelined:9.1f} "
+              f"{'yes' if total <= BUDGET_MS else 'no':>7s} {'yes' if total <= period_ms else 'no':>7s}")
+    print("  render = Renderer.render (normals + upload + draw + readback), skin shading; (draw) = render - normals;")
+    print("  pbr = the same with the plain metallic-roughness shading (the baseline); skin/pbr = their ratio;")
+    print("  fps = 1000 / (deform + render); fps 2-thr = 1000 / max(deform, render), the loop's two threads overlapped")
 
 
 # --- latency through the live loop ---------------------------------------------------------------
@@ -292,6 +332,9 @@ def main(argv=None) -> int:
     parser.add_argument("--seconds", type=float, default=None, help="latency run per resolution (default 15, quick 3)")
     parser.add_argument("--render-frames", type=int, default=None, help="timed frames per render figure (default 30)")
     parser.add_argument("--gl", default=None, help="egl or osmesa (default: auto)")
+    parser.add_argument("--breakdown-only", action="store_true",
+                        help="only the per-frame breakdown at 512 px (deform, normals, render vs the pbr baseline)")
+    parser.add_argument("--view", default="front", help="camera view of the breakdown (default front)")
     args = parser.parse_args(argv)
     frames = args.frames if args.frames is not None else (400 if args.quick else 10_000)
     if frames <= 200:
@@ -305,6 +348,14 @@ def main(argv=None) -> int:
     period_ms = 1e3 / FPS
     print(f"bench/live.py: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}, "
           f"{'quick' if args.quick else 'full'} run", flush=True)
+
+    if args.breakdown_only:
+        parts = [breakdown(None, 512, render_frames, args.view), breakdown(args.live_resolution, 512, render_frames, args.view)]
+        print()
+        print_breakdown(parts, period_ms)
+        print(f"default face = {DEFAULT_RESOLUTION} requested vertices; view {args.view}; "
+              f"whole run {time.perf_counter() - started:.0f} s, load average now {os.getloadavg()[0]:.2f}")
+        return 0 if parts[0]["deform"] + parts[0]["render"] <= BUDGET_MS else 1
 
     print("render time per frame, default face:", flush=True)
     sizes = render_sizes(make_default_face(None), render_frames)
@@ -327,17 +378,7 @@ def main(argv=None) -> int:
     mem = memory(mem_resolution, args.memory_size, frames)
 
     print()
-    print(f"per-frame breakdown at 512x512 (median ms; frame period {period_ms:.2f} ms):")
-    print(f"{'vertices':>9s} {'deform':>8s} {'normals':>8s} {'render':>8s} {'(draw)':>8s} {'total':>8s} "
-          f"{'fps':>7s} {'fps 2-thr':>9s} {'period/total':>12s} {'60 fps':>7s}")
-    for p in parts:
-        total = p["deform"] + p["render"]
-        pipelined = max(p["deform"], p["render"])  # loop thread deforms while the render thread draws
-        print(f"{p['vertices']:9d} {p['deform']:8.2f} {p['normals']:8.2f} {p['render']:8.2f} "
-              f"{p['render'] - p['normals']:8.2f} {total:8.2f} {1e3 / total:7.1f} {1e3 / pipelined:9.1f} "
-              f"{period_ms / total:12.2f} {'yes' if total <= period_ms else 'no':>7s}")
-    print("  render = Renderer.render (normals + upload + draw + readback); (draw) = render - normals;")
-    print("  fps = 1000 / (deform + render); fps 2-thr = 1000 / max(deform, render), the loop's two threads overlapped")
+    print_breakdown(parts, period_ms)
     print()
 
     rows = []
