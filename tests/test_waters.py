@@ -75,7 +75,8 @@ def test_landmarks_sit_where_their_names_say(waters):
 def test_rig_has_the_papers_muscles(waters):
     face, rig = waters
     d = Deformer(face, rig)
-    added = {f"{n}_{s}" for n in ("risorius", "buccinator", "depressor_labii", "mentalis") for s in ("left", "right")}
+    added = {f"{n}_{s}" for n in ("risorius", "buccinator", "depressor_labii", "mentalis", "orbicularis_orbital",
+                                  "procerus") for s in ("left", "right")}
     lids = {f"{n}_{s}" for n in ("eyelid_close", "levator_palpebrae") for s in ("left", "right")}
     assert len(d.muscle_names) == 23 + len(added) + len(lids) and d.muscle_names[0] == "L_Zygomatic_Major"
     assert lids <= set(d.muscle_names)
