@@ -126,6 +126,7 @@ def test_au12_pulls_mouth_corners_up_and_outward(posed):
     left, right = posed.move("12", "mouth_corner_left"), posed.move("12", "mouth_corner_right")
     assert left[1] > VISIBLE and right[1] > VISIBLE
     assert left[0] > VISIBLE and right[0] < -VISIBLE  # +x is the subject's left
+    assert left[2] < 0 and right[2] < 0                # and back, into the cheek
 
 
 def test_au15_pulls_mouth_corners_down(posed):
