@@ -50,7 +50,23 @@ def test_linear_values(variant):
     np.testing.assert_array_equal(got[2:], 0.0)          # outside the cone, beyond fe, at the tail
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+def _s5(t):
+    """The C2 ramp 6t^5 - 15t^4 + 10t^3 on [0, 1] (written out here, independent of the module)."""
+    return 6 * t ** 5 - 15 * t ** 4 + 10 * t ** 3
+
+
+def test_mouth_sphincter_values_smooth():
+    got = disp("sphincter_mouth", [[3, 0, 0], [0, 1, 0], [0, -3, 5]], a=0.3, variant="smooth")
+    # (3,0): f = 0.25, g = 0.75, d = 3 past ly (1 + m) = 2.2: the paper's pull D = 0.1875; the bulge
+    # rises over f in [0, 0.5], so it is half the paper's: 0.5 (1 - fg) / 10.
+    np.testing.assert_allclose(got[0], [-0.3 * 0.1875, 0, 0.3 * 0.5 * (1 - 0.1875) / 10], atol=1e-12)
+    # (0,1): f = 0.5, g = 0.25, d = 1: the pull ramps in, D = fg S(1 / 2.2), toward c (-y); full bulge.
+    D = 0.5 * 0.25 * _s5(1 / 2.2)
+    np.testing.assert_allclose(got[1], [0, -0.3 * D, 0.3 * (1 - 0.125) / 10], atol=1e-12)
+    np.testing.assert_array_equal(got[2], 0.0)
+
+
+@pytest.mark.parametrize("variant", ["paper"])
 def test_mouth_sphincter_values(variant):
     got = disp("sphincter_mouth", [[3, 0, 0], [0, 1, 0], [0, -3, 5], [4.5, 0, 0]], a=0.3, variant=variant)
     # (3,0): f = 0.25, g = 0.75, D = 0.1875 toward c; z = (1 - fg) / 10.
@@ -60,7 +76,19 @@ def test_mouth_sphincter_values(variant):
     np.testing.assert_array_equal(got[2:], 0.0)          # outside the ellipse
 
 
-@pytest.mark.parametrize("variant", VARIANTS)
+def test_eye_sphincter_values_smooth():
+    got = disp("sphincter_eye", [[1, 1, 0], [0, 3, 0]], a=0.4, variant="smooth")
+    # (1,1): rho = 0.56, inside the taper's plateau; D = 0.25 and |y|/2 = 0.5 lie within 3:1, so the
+    # soft minimum is min - (1/4) h^2 k (p + q) with k = 0.5, h = (0.375 - 0.25) / 0.375.
+    h = (0.375 - 0.25) / 0.375
+    step = 0.25 - 0.25 * h * h * 0.375
+    np.testing.assert_allclose(got[0], [0, -0.4 * step, 0.4 * 0.75 / 30], atol=1e-12)
+    np.testing.assert_array_equal(got[1], 0.0)
+    far = disp("sphincter_eye", [[0.5, 0.3, 0]], a=1.0, variant="smooth")  # D = 0.2275 vs 0.15: not 3:1
+    assert far[0, 1] < 0 and far[0, 1] > -0.15
+
+
+@pytest.mark.parametrize("variant", ["paper"])
 def test_eye_sphincter_values(variant):
     got = disp("sphincter_eye", [[1, 1, 0], [0, -0.5, 0], [0, 3, 0]], a=0.4, variant=variant)
     # (1,1): f = 0.5, g = 0.5, D = 0.25 toward the axis (-y); z = (1 - 0.25) / 30.
@@ -196,23 +224,38 @@ def test_smooth_variant_is_continuous_across_seams(seam):
     assert step < 10 * EPS
 
 
+def _outside_blend_bands(kind, pts):
+    """Points farther than the smooth variant's blend bands (muscles.py constants) from every seam."""
+    x, y = pts[:, 0], pts[:, 1]
+    if kind == "linear":
+        p = PARAMS["linear"]
+        r = np.linalg.norm(pts, axis=1)
+        cos_z = math.cos(math.radians(p["zone"]))
+        t = (x / r - cos_z) / (1 - cos_z)                       # the head lies along +x
+        tau = (r - p["fall_start"]) / (p["fall_end"] - p["fall_start"])
+        return (t > mm.LINEAR_ZONE_BLEND + 0.01) & (tau < 1 - mm.LINEAR_END_BLEND - 0.01) \
+            | (t < -mm.LINEAR_ZONE_BLEND - 0.01) | (tau > 1 + mm.LINEAR_END_BLEND + 0.01)
+    rho = np.hypot(x / 4, y / 2)
+    if kind == "sphincter_mouth":
+        return rho > 1 + mm.MOUTH_EDGE_SOFT + 0.01               # the pull ramps in over the whole inside
+    if kind == "sphincter_eye":
+        p, q = np.abs(1 - np.abs(y) / 2) * np.abs(y) / 2, np.abs(y) / 2
+        apart = np.abs(p - q) > mm.EYE_SOFT_MIN * (p + q) + 1e-9
+        return (rho > 1.0) | ((rho < 1 - mm.EYE_EDGE_BLEND - 0.01) & apart)
+    lam = -y / 2                                                 # the sheet: A at y = 0, I at y = -2, delta 2
+    ends = (lam > mm.SHEET_END_BLEND + 0.01) & (lam < 2 - mm.SHEET_END_BLEND - 0.01) \
+        | (lam < -mm.SHEET_END_BLEND - 0.01) | (lam > 2 + mm.SHEET_END_BLEND + 0.01)
+    return ends & (np.abs(np.abs(x) - 1) > 0.11)
+
+
 @pytest.mark.parametrize("kind", list(PARAMS))
 def test_smooth_equals_paper_away_from_seams(kind):
     pts = grid(61, 6.0) + [0.011, 0.007, 0.0]
     paper, smooth = disp(kind, pts, 1.0, "paper"), disp(kind, pts, 1.0, "smooth")
-    x, y = pts[:, 0], pts[:, 1]
-    if kind.startswith("sphincter"):
-        rho = np.hypot(x / 4, y / 2)
-        far = np.abs(rho - 1) > 0.11
-        if kind == "sphincter_mouth":
-            far &= np.abs(np.hypot(x, y) - 2) > 0.21
-    elif kind == "sheet":
-        far = np.abs(np.abs(x) - 1) > 0.11
-    else:
-        far = np.ones(len(pts), bool)
-    assert far.sum() > 1000
+    far = _outside_blend_bands(kind, pts)
+    assert far.sum() > 300
     np.testing.assert_array_equal(smooth[far], paper[far])
-    assert kind == "linear" or not np.array_equal(smooth, paper)
+    assert not np.array_equal(smooth, paper)
 
 
 # ------------------------------------------------------------------ eye lids never cross the axis

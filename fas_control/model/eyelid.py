@@ -42,7 +42,6 @@ class EyelidField:
     frame: np.ndarray          # (3, 3): rows = axis (lateral), up, forward
     upper: np.ndarray          # upper margin chain vertices (K,), corner to corner
     lower: np.ndarray          # lower margin chain vertices (L,)
-    lower_at_upper: sp.csr_matrix  # (K, L): lower chain interpolated at the upper chain's lateral s
     weights: sp.csr_matrix     # (k, K): fade and blur of the margin samples onto the lid vertices
     raise_turn: np.ndarray     # (k,) radians at activation 1 (raise only)
     raise_limit: float         # largest safe raise turn at the margin (radians)
@@ -173,12 +172,13 @@ def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index
     gather = sp.csr_matrix((np.repeat(fade, QUADRATURE) / QUADRATURE, (rows, np.arange(len(rows)))),
                            shape=(len(index), len(rows)))
     weights = sp.csr_matrix(gather @ hats)
-    closure = np.clip(phi_u - lower_at_upper @ phi_all[lower], 0.0, None)
+    _, phi_target, _ = _polar(lower_at_upper @ vertices[lower], centre, frame)
+    closure = np.clip(phi_u - phi_target, 0.0, None)
     profile = closure / closure.max() if closure.max() > 0 else closure
     direction = params.get("direction", "close")
     raise_turn = np.radians(float(params.get("degrees", 0.0))) * (weights @ profile)
     raise_limit = RAISE_SAFETY * reach / FADE_SLOPE
-    return EyelidField(name, direction, index, centre, frame, upper, lower, lower_at_upper, weights,
+    return EyelidField(name, direction, index, centre, frame, upper, lower, weights,
                        raise_turn, raise_limit)
 
 
@@ -188,11 +188,17 @@ def turn_lid(positions, field: EyelidField, a: float) -> None:
         return
     if field.direction == "close":
         c = min(a, 1.0)
-        _, phi_u, rho_u = _polar(positions[field.upper], field.centre, field.frame)
-        _, phi_l, rho_l = _polar(positions[field.lower], field.centre, field.frame)
-        gap = np.clip(phi_u - field.lower_at_upper @ phi_l, 0.0, None)
+        s_u, phi_u, rho_u = _polar(positions[field.upper], field.centre, field.frame)
+        # the target of each upper margin vertex: the point of the lower margin polyline at its
+        # current lateral position s (the muscles before may have moved either margin)
+        lower = (positions[field.lower] - field.centre) @ field.frame.T
+        order = np.argsort(lower[:, 0])
+        lower = lower[order]
+        target = np.column_stack([np.interp(s_u, lower[:, 0], lower[:, k]) for k in (1, 2)])
+        phi_l, rho_l = np.arctan2(target[:, 0], target[:, 1]), np.hypot(target[:, 0], target[:, 1])
+        gap = np.clip(phi_u - phi_l, 0.0, None)
         turn = -c * (field.weights @ gap)
-        grow = c * (field.weights @ (field.lower_at_upper @ rho_l - rho_u))
+        grow = c * (field.weights @ (rho_l - rho_u))
     else:
         peak = float(field.raise_turn.max()) if len(field.raise_turn) else 0.0
         turn = field.raise_turn * (min(a, field.raise_limit / peak) if peak > 0 else 0.0)

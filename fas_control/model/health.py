@@ -10,6 +10,8 @@ import numpy as np
 
 from .eyelid import boundary_chain, boundary_graph
 
+CROSSING_TOL = 1e-3  # of the opening's width: margins that meet may touch within this
+
 # (corner, corner, upper middle, lower middle) landmarks of each opening whose margins must not cross
 OPENINGS = {
     "mouth": ("mouth_corner_right", "mouth_corner_left", "upper_lip_center", "lower_lip_center"),
@@ -85,17 +87,23 @@ class HealthCheck:
         a, b = normals[self.pairs[:, 0]], normals[self.pairs[:, 1]]
         return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
 
+    def _gaps(self, vertices, upper, lower, c0, c1):
+        """Height of each upper-margin vertex over the lower margin polyline (front plane), and `inside`."""
+        pu, pl = vertices[upper] @ self.plane, vertices[lower] @ self.plane
+        x0, x1 = sorted((vertices[c0] @ self.plane[:, 0], vertices[c1] @ self.plane[:, 0]))
+        order = np.argsort(pl[:, 0])
+        inside = (pu[:, 0] > x0) & (pu[:, 0] < x1)
+        return pu[:, 1] - np.interp(pu[:, 0], pl[order, 0], pl[order, 1]), inside, x1 - x0
+
     def crossings(self, vertices) -> int:
-        """Upper-margin vertices that lie below the lower margin (in the front plane), over all openings."""
+        """Upper-margin vertices newly below the lower margin (front plane) by more than CROSSING_TOL
+        of the opening's width, over all openings (lips that touch at rest may touch, not cross)."""
         count = 0
         for upper, lower, c0, c1 in self.margins.values():
-            pu, pl = vertices[upper] @ self.plane, vertices[lower] @ self.plane
-            x0, x1 = sorted((vertices[c0] @ self.plane[:, 0], vertices[c1] @ self.plane[:, 0]))
-            order = np.argsort(pl[:, 0])
-            inside = (pu[:, 0] > x0) & (pu[:, 0] < x1)
-            below = np.interp(pu[:, 0], pl[order, 0], pl[order, 1])
-            tol = 1e-6 * (x1 - x0)
-            count += int(np.sum(inside & (pu[:, 1] < below - tol)))
+            rest_gap, _, width = self._gaps(self.rest, upper, lower, c0, c1)
+            gap, inside, _ = self._gaps(np.asarray(vertices), upper, lower, c0, c1)
+            tol = CROSSING_TOL * width
+            count += int(np.sum(inside & (gap < -tol) & (rest_gap >= -tol)))
         return count
 
     def check(self, vertices) -> Health:

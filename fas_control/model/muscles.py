@@ -22,6 +22,7 @@ LINEAR_END_BLEND = 0.2     # of the fall-off span (fe - fs), each side of fe
 MOUTH_EDGE_BLEND = 0.5     # of f = 1 - rho: the bulge rises over 1 >= rho >= 0.5
 MOUTH_EDGE_SOFT = 0.15     # of f: the in-plane pull's C1 corner at the ellipse, each side
 EYE_EDGE_BLEND = 0.4       # of 1 - rho
+EYE_SOFT_MIN = 0.5         # the step's soft minimum blends where unit D and |y|/2 are within 3:1
 SHEET_END_BLEND = 0.15     # of lambda, each side of the attachment (0) and the zone end (delta)
 
 
@@ -34,7 +35,7 @@ def smoothstep(t: np.ndarray) -> np.ndarray:
 def smootherstep(t: np.ndarray) -> np.ndarray:
     """C2 ramp: 0 for t <= 0, 1 for t >= 1, 6t^5 - 15t^4 + 10t^3 between."""
     t = np.clip(t, 0.0, 1.0)
-    return t * t * t * (t * (6.0 * t - 15.0) + 10.0)
+    return np.minimum(t * t * t * (t * (6.0 * t - 15.0) + 10.0), 1.0)
 
 
 def soft_ramp(t: np.ndarray, m: float) -> np.ndarray:
@@ -91,7 +92,7 @@ def linear(points, head, tail, fall_start, fall_end, zone, a=1.0, variant="smoot
         w = max(margin, LINEAR_ZONE_BLEND)
         t = (cos_mu - cos_zone) / (1.0 - cos_zone)
         inside = (r > 0) & (t > -w) & (tau < 1.0 + e)
-        angular = -(1.0 - cos_zone) / cos_zone * soft_ramp(t, w)
+        angular = np.where(t >= w, 1.0 - cos_mu / cos_zone, -(1.0 - cos_zone) / cos_zone * soft_ramp(t, w))
     factor = np.where(inside, a * angular * radial, 0.0)
     return factor[:, None] * v
 
@@ -134,11 +135,14 @@ def sphincter_mouth(points, centre, major_axis, normal, semi_major, semi_minor, 
     return pull[:, None] * (x[:, None] * ex + y[:, None] * ey) + (a * unit * z)[:, None] * n
 
 
-def _soft_min(p, q, power=4.0):
-    """A C-infinity minimum of non-negative p, q that never exceeds min(p, q) (0 where either is 0)."""
+def soft_min(p, q, k=0.5):
+    """C1 minimum of non-negative p, q: min(p, q) where they differ by k (p + q) or more, below it
+    (and >= 0) in between; k < 1."""
+    p, q = np.asarray(p, dtype=np.float64), np.asarray(q, dtype=np.float64)
+    width = k * (p + q)
     with np.errstate(divide="ignore", invalid="ignore"):
-        out = (p ** -power + q ** -power) ** (-1.0 / power)
-    return np.where((p > 0) & (q > 0), out, 0.0)
+        h = np.where(width > 0, np.clip(width - np.abs(p - q), 0.0, None) / width, 0.0)
+    return np.minimum(p, q) - 0.25 * h * h * width
 
 
 def sphincter_eye(points, centre, major_axis, normal, semi_major, semi_minor, bulge,
@@ -160,7 +164,7 @@ def sphincter_eye(points, centre, major_axis, normal, semi_major, semi_minor, bu
         step = np.minimum(unit * D, ay / EYE_MAX_ACTIVATION)
         taper = 1.0
     else:
-        step = _soft_min(unit * np.clip(D, 0.0, None), ay / EYE_MAX_ACTIVATION)
+        step = soft_min(unit * np.clip(D, 0.0, None), ay / EYE_MAX_ACTIVATION, EYE_SOFT_MIN)
         taper = smootherstep((1.0 - rho) / max(margin, EYE_EDGE_BLEND))
     step = np.where(inside, step * taper, 0.0)
     z = np.where(inside, z * taper, 0.0)
