@@ -2,9 +2,11 @@
 
     .venv/bin/python bench/deform.py [--rig FILE] [--sizes 1000,10000,100000,200000] [--frames N]
 
-Every muscle of the rig is active (1.0) and the jaw is at 2.0. The baseline is a plain Python loop
-over vertices and muscles (the paper variant, summed from rest, then the jaw), timed in the same run
-at the two smallest sizes; its result is checked against `sum`/`paper`. Single thread.
+Every muscle of the rig is active (1.0, eyelids included: closed) and the jaw is at 2.0; the row
+`sum-linear` leaves the eyelids at 0 (the pure sparse product plus the jaw). The baseline is a plain
+Python loop over vertices and the linear muscles (the paper variant, summed from rest, then the
+jaw), timed in the same run at the two smallest sizes; its result is checked against `sum`/`paper`
+with the eyelids at 0. Single thread.
 """
 from __future__ import annotations
 
@@ -123,7 +125,7 @@ def naive_frame(deformer, a, jaw):
     for p in rest:
         q = list(p)
         for m, prm, value in zip(rig.muscles, params, a):
-            if value:
+            if value and m.type != "eyelid":  # eyelids turn, they are not in the linear sum
                 d = naive_point(m.type, prm, p, value, rig.unit)
                 q = [q[i] + d[i] for i in range(3)]
         out.append(q)
@@ -175,18 +177,20 @@ def main(argv=None) -> int:
             print(f"cannot load the default face/rig: {exc}", file=sys.stderr)
             return 2
         a = np.ones(len(deformers["sum"].muscle_names))
+        linear = a * np.array([m.type != "eyelid" for m in deformers["sum"].rig.muscles])
         naive_ms = None
         if len(face.vertices) <= NAIVE_MAX_VERTICES:
             paper = Deformer(face, rig, "sum", "paper")
             start = time.perf_counter()
-            naive = naive_frame(paper, a, jaw)
+            naive = naive_frame(paper, linear, jaw)
             naive_ms = (time.perf_counter() - start) * 1e3
-            err = np.abs(naive - paper.deform_vector(a, jaw)).max()
+            err = np.abs(naive - paper.deform_vector(linear, jaw)).max()
             if err > 1e-9:
                 print(f"naive loop disagrees with sum/paper by {err:.3g}", file=sys.stderr)
                 return 1
-        for mode, d in deformers.items():
-            ms = per_frame(lambda: d.deform_vector(a, jaw), args.frames) * 1e3
+        rows = [(mode, d, a) for mode, d in deformers.items()] + [("sum-linear", deformers["sum"], linear)]
+        for mode, d, act in rows:
+            ms = per_frame(lambda: d.deform_vector(act, jaw), args.frames) * 1e3
             ratio = f"{naive_ms / ms:10.0f}" if naive_ms else f"{'-':>10}"
             naive_col = f"{naive_ms:10.1f}" if naive_ms else f"{'-':>10}"
             print(f"{size:>8} {len(face.vertices):>7} {deformers['sum'].nnz:>8} {mode:>10} {ms:10.3f} {naive_col} {ratio}")

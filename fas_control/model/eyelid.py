@@ -28,6 +28,7 @@ BLUR = 1.0            # lateral blur half-width per unit height above the margin
 QUADRATURE = 15       # samples of the lateral blur
 FADE_SLOPE = 1.875    # max |d/dt| of 1 - smootherstep(t)
 RAISE_SAFETY = 0.6    # the raise turn stays below this fraction of the fold limit
+DENSE_LIMIT = 200_000  # weights with at most this many entries are kept dense
 RADIAL_START, RADIAL_END = 0.3, 0.8  # the turn fades out this far off the lid sphere (of its radius)
 
 
@@ -42,9 +43,10 @@ class EyelidField:
     frame: np.ndarray          # (3, 3): rows = axis (lateral), up, forward
     upper: np.ndarray          # upper margin chain vertices (K,), corner to corner
     lower: np.ndarray          # lower margin chain vertices (L,)
-    weights: sp.csr_matrix     # (k, K): fade and blur of the margin samples onto the lid vertices
+    weights: object            # (k, K) dense or CSR: fade and blur of the margin samples onto the lid
     raise_turn: np.ndarray     # (k,) radians at activation 1 (raise only)
     raise_limit: float         # largest safe raise turn at the margin (radians)
+    to_complex: np.ndarray     # (3,) complex: rel @ to_complex = forward + i up coordinate
 
 
 def _polar(points, centre, frame):
@@ -172,6 +174,8 @@ def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index
     gather = sp.csr_matrix((np.repeat(fade, QUADRATURE) / QUADRATURE, (rows, np.arange(len(rows)))),
                            shape=(len(index), len(rows)))
     weights = sp.csr_matrix(gather @ hats)
+    if weights.shape[0] * weights.shape[1] <= DENSE_LIMIT:
+        weights = weights.toarray()  # small: a dense product has less overhead per frame
     _, phi_target, _ = _polar(lower_at_upper @ vertices[lower], centre, frame)
     closure = np.clip(phi_u - phi_target, 0.0, None)
     profile = closure / closure.max() if closure.max() > 0 else closure
@@ -179,37 +183,32 @@ def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index
     raise_turn = np.radians(float(params.get("degrees", 0.0))) * (weights @ profile)
     raise_limit = RAISE_SAFETY * reach / FADE_SLOPE
     return EyelidField(name, direction, index, centre, frame, upper, lower, weights,
-                       raise_turn, raise_limit)
+                       np.asarray(raise_turn).ravel(), raise_limit, frame[2] + 1j * frame[1])
 
 
 def turn_lid(positions, field: EyelidField, a: float) -> None:
-    """Apply one eyelid at activation `a` to `positions` (N, 3) in place."""
+    """Apply one eyelid at activation `a` to `positions` (N, 3) in place (a few vectorised steps)."""
     if a == 0.0 or len(field.index) == 0:
         return
+    centre, frame = field.centre, field.frame
+    w = positions[field.index] @ field.to_complex - centre @ field.to_complex  # forward + i up, from the centre
     if field.direction == "close":
         c = min(a, 1.0)
-        s_u, phi_u, rho_u = _polar(positions[field.upper], field.centre, field.frame)
-        # the target of each upper margin vertex: the point of the lower margin polyline at its
-        # current lateral position s (the muscles before may have moved either margin)
-        lower = (positions[field.lower] - field.centre) @ field.frame.T
+        upper = (positions[field.upper] - centre) @ frame.T
+        lower = (positions[field.lower] - centre) @ frame.T
         order = np.argsort(lower[:, 0])
         lower = lower[order]
-        target = np.column_stack([np.interp(s_u, lower[:, 0], lower[:, k]) for k in (1, 2)])
-        phi_l, rho_l = np.arctan2(target[:, 0], target[:, 1]), np.hypot(target[:, 0], target[:, 1])
-        gap = np.clip(phi_u - phi_l, 0.0, None)
-        turn = -c * (field.weights @ gap)
-        grow = c * (field.weights @ (rho_l - rho_u))
+        # the target of each upper margin vertex: the point of the lower margin polyline at its
+        # current lateral position s (the muscles before may have moved either margin)
+        target = np.interp(upper[:, 0], lower[:, 0], lower[:, 2]) + 1j * np.interp(upper[:, 0], lower[:, 0], lower[:, 1])
+        here = upper[:, 2] + 1j * upper[:, 1]
+        gap = np.clip(np.angle(here) - np.angle(target), 0.0, None)
+        spread = field.weights @ np.column_stack([gap, np.abs(target) - np.abs(here)])
+        turn, grow = -c * spread[:, 0], c * spread[:, 1]
+        radius = np.abs(w)
+        factor = np.exp(1j * turn) * np.where(radius > 0, (radius + grow) / np.where(radius > 0, radius, 1.0), 1.0)
     else:
         peak = float(field.raise_turn.max()) if len(field.raise_turn) else 0.0
-        turn = field.raise_turn * (min(a, field.raise_limit / peak) if peak > 0 else 0.0)
-        grow = None
-    rel = (positions[field.index] - field.centre) @ field.frame.T
-    y, z = rel[:, 1], rel[:, 2]
-    cos, sin = np.cos(turn), np.sin(turn)
-    y2, z2 = cos * y + sin * z, cos * z - sin * y   # turn by `turn` from forward toward up
-    if grow is not None:
-        rho = np.hypot(y, z)
-        scale = np.where(rho > 0, (rho + grow) / np.where(rho > 0, rho, 1.0), 1.0)
-        y2, z2 = y2 * scale, z2 * scale
-    rel[:, 1], rel[:, 2] = y2, z2
-    positions[field.index] = field.centre + rel @ field.frame
+        factor = np.exp(1j * field.raise_turn * (min(a, field.raise_limit / peak) if peak > 0 else 0.0))
+    step = w * (factor - 1.0)
+    positions[field.index] += np.outer(step.real, frame[2]) + np.outer(step.imag, frame[1])
