@@ -139,7 +139,7 @@ class Deformer:
             corners = _level(corners, lm[j.below], j.up)
             middle = _level(middle[None], lm[j.below], j.up)[0]
         idx, w = jaw_math.jaw_weights(self.rest, corners, middle, j.up, j.forward, j.margin_length, j.falloff,
-                                      j.shape)
+                                      j.roundness)
         bad = [v for v, _ in j.overrides if v >= len(self.rest)]
         if bad:
             raise FasError(f"{self.rig.path}:{j.line}: jaw: overrides: vertex {bad[0]} out of range "

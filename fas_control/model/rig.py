@@ -417,10 +417,10 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         if not isinstance(below, str):
             check.error(at("region"), "jaw: region.below", "must be \"mouth_opening\" or a landmark name")
         margin = check.number(region.get("margin", 0.0), at("region"), "jaw: region.margin", low=0)
-    shape = "rays"
-    if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle", "shape"}:
+    roundness = 0.0
+    if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle", "roundness"}:
         check.error(at("weight"), "jaw: weight", "must be { corners = [NAME, NAME], falloff = NUMBER, "
-                    "middle = [NAME, ...], shape = \"rays\" | \"rounded\" }")
+                    "middle = [NAME, ...], roundness = 0..1 }")
     else:
         corners = weight.get("corners", ["mouth_corner_left", "mouth_corner_right"])
         if not (isinstance(corners, list) and len(corners) == 2 and all(isinstance(c, str) for c in corners)):
@@ -429,9 +429,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         if not (isinstance(middle, list) and all(isinstance(c, str) for c in middle)):
             check.error(at("weight"), "jaw: weight.middle", "must be a list of landmark names")
         falloff = check.number(weight.get("falloff", 1.5), at("weight"), "jaw: weight.falloff", low=0, low_open=True)
-        shape = weight.get("shape", "rays")
-        if shape not in ("rays", "rounded"):
-            check.error(at("weight"), "jaw: weight.shape", f"must be \"rays\" or \"rounded\", not {shape!r}")
+        roundness = check.number(weight.get("roundness", 0.0), at("weight"), "jaw: weight.roundness", 0, 1)
     overrides = []
     raw_over = raw.get("overrides", [])
     if not isinstance(raw_over, list):
@@ -448,7 +446,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
     if len(check.errors) > n_errors:
         return None
     return Jaw(pivot, vectors["axis"], vectors["up"], vectors["forward"], dpu, below, margin,
-               tuple(corners), tuple(middle), falloff, overrides, start, shape)
+               tuple(corners), tuple(middle), falloff, overrides, start, roundness or 0.0)
 
 
 def parse_rig(text: str, path: str = "<rig>") -> Rig:

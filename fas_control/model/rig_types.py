@@ -45,4 +45,4 @@ class Jaw:
     falloff: float
     overrides: list[tuple[int, float]]
     line: int = 0
-    shape: str = "rays"  # weight rule: "rays" (the paper's) or "rounded" (jaw.py)
+    roundness: float = 0.0  # weight rule: 0 the paper's rays (a V), 1 a parabolic lower lip (jaw.py)
