@@ -184,3 +184,24 @@ def test_boundary_chain_follows_the_opening():
                               lm["lower_lid_left"])
     assert chain[0] == lm["eye_inner_corner_left"] and chain[-1] == lm["eye_outer_corner_left"]
     assert lm["upper_lid_left"] in chain and lm["lower_lid_left"] not in chain
+
+
+def test_centre_defaults_to_the_faces_eyeball():
+    """Without `centre`, an eyelid turns about the face's eyeball on its side (Face.eyeballs)."""
+    import re
+    from pathlib import Path
+    face, _ = load_face("default", resolution=3000)
+    text = (Path(__file__).resolve().parents[1] / "configs/rigs/default.toml").read_text()
+    blocks = text.split("[[muscle]]")
+    lid = next(b for b in blocks if 'name = "eyelid_close_left"' in b)
+    centre_line = re.search(r"^centre = .*$", lid, re.M).group(0)
+    with_centre = parse_rig("[[muscle]]" + lid, "lid.toml")
+    without = parse_rig("[[muscle]]" + lid.replace(centre_line, ""), "lid.toml")
+    with pytest.raises(FasError) as info:
+        Deformer(face, without)
+    assert "centre" in str(info.value) and "eyeball" in str(info.value)
+    centre = Deformer(face, with_centre).rig.muscles[0].params["centre"]
+    face.eyeballs = {"left": (centre, 1.2)}
+    a = Deformer(face, without).deform({"eyelid_close_left": 0.7})
+    b = Deformer(face, with_centre).deform({"eyelid_close_left": 0.7})
+    np.testing.assert_allclose(a, b, atol=1e-12)

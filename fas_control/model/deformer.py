@@ -39,6 +39,17 @@ def part_vertices(face, name: str) -> np.ndarray:
     return np.unique(face.faces[np.asarray(faces, dtype=np.int64)])
 
 
+def skin_faces(face) -> np.ndarray:
+    """Triangles of the skin: all but the mouth cavity, the teeth, the tongue and any eyeball part
+    (so the lips' inner edges and the lid margins are boundary edges of the skin)."""
+    parts = getattr(face, "parts", {}) or {}
+    names = [n for n in parts if n in RIGID_PARTS or n == "mouth_inner" or n.startswith("eyeball")]
+    keep = np.ones(len(face.faces), dtype=bool)
+    for n in names:
+        keep[np.asarray(parts[n], dtype=np.int64)] = False
+    return np.asarray(face.faces)[keep]
+
+
 def rigid_vertices(face) -> np.ndarray:
     """Vertices that no muscle moves: the teeth, the tongue and any eyeball part."""
     names = list(RIGID_PARTS) + [n for n in getattr(face, "parts", {}) if n.startswith("eyeball")]
@@ -155,10 +166,18 @@ class Deformer:
     def _setup_eyelids(self):
         """Precomputed lid fields of the `eyelid` muscles (rig order), never on rigid or jaw vertices."""
         self._eyelids = []
+        faces = skin_faces(self.face)  # the lid margins are openings of the skin
         for i, m in enumerate(self.rig.muscles):
             if m.type in _TURNED:
+                params = dict(m.params)
+                if "centre" not in params:  # default: the face's own eyeball on the muscle's side
+                    ball = getattr(self.face, "eyeballs", {}).get(m.side)
+                    if ball is None:
+                        raise FasError(f"{self.rig.path}:{m.line}: muscle '{m.name}': centre: missing, and "
+                                       f"face '{self.face.name}' has no {m.side} eyeball to use instead")
+                    params["centre"] = np.asarray(ball[0], dtype=np.float64)
                 try:
-                    field = lid_math.build_eyelid(m.name, m.params, self.rest, self.face.faces,
+                    field = lid_math.build_eyelid(m.name, params, self.rest, faces,
                                                   self.face.landmarks, self._rigid, self._jaw_index)
                 except FasError as exc:
                     raise FasError(f"{self.rig.path}:{m.line}: {exc} (face '{self.face.name}')") from None

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .deformer import skin_faces
 from .eyelid import boundary_chain, boundary_graph
 
 CROSSING_TOL = 1e-3  # of the opening's width: margins that meet may touch within this
@@ -69,7 +70,8 @@ class HealthCheck:
         up = np.asarray(up, float) / np.linalg.norm(up)
         lateral = np.cross(up, np.asarray(forward, float))
         self.plane = np.stack([lateral / np.linalg.norm(lateral), up], axis=1)
-        graph, on_boundary = boundary_graph(self.faces[keep], len(self.rest))
+        skin = skin_faces(face)
+        graph, on_boundary = boundary_graph(skin, len(self.rest))
         self.margins = {}
         if len(on_boundary):
             for name, (c0, c1, top, bottom) in OPENINGS.items():

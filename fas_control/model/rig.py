@@ -24,14 +24,14 @@ _REQUIRED = {
     "sheet": ("attachment", "insertion", "length", "width"),
     "sphincter_mouth": ("centre", "major_axis", "semi_major", "semi_minor", "bulge"),
     "sphincter_eye": ("centre", "major_axis", "semi_major", "semi_minor", "bulge"),
-    "eyelid": ("centre", "corners", "upper", "lower"),
+    "eyelid": ("corners", "upper", "lower"),
 }
 _OPTIONAL = {
     "linear": {},
     "sheet": {"strength": 1.0},
     "sphincter_mouth": {"normal": (0.0, 0.0, 1.0)},
     "sphincter_eye": {"normal": (0.0, 0.0, 1.0)},
-    "eyelid": {"axis": (1.0, 0.0, 0.0), "forward": (0.0, 0.0, 1.0), "direction": "close",
+    "eyelid": {"centre": None, "axis": (1.0, 0.0, 0.0), "forward": (0.0, 0.0, 1.0), "direction": "close",
                "degrees": 10.0, "reach": 1.0},
 }
 POINT_FIELDS = {"head", "tail", "centre", "attachment", "insertion", "pivot"}
