@@ -1,0 +1,106 @@
+"""Mesh health (fas_control/model/health.py, bench/mesh_health.py): the metrics themselves, and the
+default face under every AU at E and every emotion preset: no flipped triangles, no lip or lid
+crossing, no fold; the seams this branch smoothed stay under the 15-degree crease target."""
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fas_control.model import Deformer, Face, load_face
+from fas_control.model.health import HealthCheck, interior_edges
+
+REPO = Path(__file__).resolve().parents[1]
+RESOLUTION = 5000
+TARGET = 15.0          # issue 10: worst new crease on the default face
+NO_FOLD = 60.0         # every AU and preset: far below the paper variant's folds (100-170 degrees)
+
+
+def _bench():
+    spec = importlib.util.spec_from_file_location("mesh_health", REPO / "bench" / "mesh_health.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _strip(n=5):
+    xs = np.linspace(0, 1, n)
+    xx, yy = np.meshgrid(xs, xs)
+    v = np.column_stack([xx.ravel(), yy.ravel(), np.zeros(n * n)])
+    i, j = np.meshgrid(np.arange(n - 1), np.arange(n - 1), indexing="ij")
+    a = (i * n + j).ravel()
+    f = np.vstack([np.column_stack([a, a + 1, a + n + 1]), np.column_stack([a, a + n + 1, a + n])])
+    return Face("strip", v, f, {})
+
+
+def test_metrics_see_a_flip_and_a_fold():
+    face = _strip()
+    check = HealthCheck(face)
+    assert check.check(face.vertices).flipped == 0 and check.check(face.vertices).crease == 0.0
+    folded = face.vertices.copy()
+    right = folded[:, 0] > 0.5
+    folded[right, 2] = (folded[right, 0] - 0.5) * np.tan(np.radians(40))   # a 40-degree fold at x = 0.5
+    health = check.check(folded)
+    assert health.flipped == 0 and health.crease == pytest.approx(40.0, abs=1e-6)
+    flipped = face.vertices.copy()
+    flipped[12, :2] = [0.95, 0.95]                                            # drag a vertex over its neighbours
+    assert check.check(flipped).flipped > 0
+    assert len(interior_edges(face.faces)) == 3 * 16 - 2 * 4                # interior edges of a 4x4 quad grid
+
+
+def test_crossing_is_counted_only_for_new_crossings():
+    face, rig = load_face("default", resolution=3000)
+    check = HealthCheck(face)
+    assert set(check.margins) == {"mouth", "eye_left", "eye_right"}
+    assert check.crossings(face.vertices) == 0
+    upper, lower, _, _ = check.margins["eye_left"]
+    moved = face.vertices.copy()
+    mid = upper[len(upper) // 2]
+    moved[mid, 1] -= 2.0                                                    # the upper lid through the lower
+    assert check.crossings(moved) == 1
+
+
+@pytest.fixture(scope="module")
+def default_rows():
+    face, rows, notes = _bench().evaluate("default", RESOLUTION, n_random=0)
+    return rows
+
+
+def test_every_au_and_preset_has_no_flip_no_crossing_no_fold(default_rows):
+    assert len(default_rows) >= 20
+    for label, smooth, paper in default_rows:
+        assert smooth.flipped == 0, f"{label}: {smooth.flipped} flipped triangles"
+        assert smooth.crossings == 0, f"{label}: {smooth.crossings} margin crossings"
+        assert smooth.crease < NO_FOLD, f"{label}: a {smooth.crease:.0f}-degree crease"
+    assert max(p.crease for _, _, p in default_rows) > 100     # the paper variant does fold (the baseline)
+
+
+# The seams issue 10 names, each driven as hard as the old AUs drove it.
+SEAM_CASES = {
+    "mouth inner ring (AU23)": ({"orbicularis_oris": 1.0}, 0.0),
+    "mouth inner ring (AU24)": ({"orbicularis_oris": 1.6}, 0.0),
+    "eye ellipse in 6+12": ({"orbicularis_oculi_left": 0.5, "orbicularis_oculi_right": 0.5, "labii_nasi_left": 0.9,
+                             "labii_nasi_right": 0.9, "zygomatic_major_left": 1.0, "zygomatic_major_right": 1.0}, 0.0),
+    "cheek cone edges (AU12)": ({"zygomatic_major_left": 1.0, "zygomatic_major_right": 1.0}, 0.0),
+    "forehead cone edges": ({"frontalis_major_left": 1.0, "frontalis_major_right": 1.0,
+                             "frontalis_outer_left": 1.5, "frontalis_outer_right": 1.5}, 0.0),
+    "jaw band (AU25)": ({}, 1.0),
+}
+
+
+@pytest.mark.parametrize("case", list(SEAM_CASES))
+def test_smoothed_seams_stay_under_the_crease_target(case):
+    acts, jaw = SEAM_CASES[case]
+    face, rig = load_face("default", resolution=RESOLUTION)
+    check = HealthCheck(face)
+    smooth = check.check(Deformer(face, rig).deform(acts, jaw))
+    assert smooth.flipped == 0 and smooth.crossings == 0
+    assert smooth.crease < TARGET, f"{case}: worst new crease {smooth.crease:.1f} degrees"
+
+
+def test_bench_runs_on_waters(waters_dir):
+    face, rows, notes = _bench().evaluate(f"waters:{waters_dir}", None, n_random=2, aus=[12, 43], presets=["happiness"])
+    assert [r[0] for r in rows][:3] == ["AU12", "AU43", "happiness"]
+    assert all(r[1].flipped == 0 for r in rows)
