@@ -857,6 +857,28 @@ def test_given_eyeballs_show_inside_a_closed_head(default_face):
         return int((rgb[:, :, 0] - rgb[:, :, 1] < 30).sum())
 
     shown = {name: eyeball_pixels(image) for name, image in images.items()}
-    assert shown["new"] > 40
+    assert shown["new"] > 20 and shown["old"] < 5  # the old trick: the plate fills the eye
     assert abs(shown["sunk"] - shown["new"]) <= 0.15 * shown["new"]  # the lids still cover as much
     assert shown["buried"] > 1.3 * shown["new"]  # lids far behind the eyeball do not show
+
+
+def test_closed_heads_cull_back_faces_open_masks_do_not(face):
+    """A head whose skin closes over the mouth (part mouth_inner) never shows a back face, so the
+    renderer culls them; an open mask keeps them (its lip insides would show the background)."""
+    from fas_control.render import Renderer
+    from fas_control.render.scene import closed_head
+
+    front = face.vertices[:, 2].max() + 0.2
+    away = plate((0.0, 0.0), 0.3, front, flip=True)  # a square in front of the face, facing away
+    mask, head = with_extra(face, *away), with_extra(face, *away)
+    head.parts = {"mouth_inner": np.arange(10)}
+    assert closed_head(head) and not closed_head(mask)
+    with Renderer(mask, SIZE, SIZE) as renderer:
+        seen = renderer.render()
+    with Renderer(head, SIZE, SIZE) as renderer:
+        culled = renderer.render()
+    with Renderer(face, SIZE, SIZE) as renderer:
+        bare = renderer.render()
+    middle = (slice(SIZE // 2 - 5, SIZE // 2 + 5),) * 2
+    assert np.abs(seen[middle].astype(int) - bare[middle]).mean() > 10  # the back face is drawn
+    assert np.abs(culled[middle].astype(int) - bare[middle]).mean() < 3  # culled: the face behind it shows

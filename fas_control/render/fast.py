@@ -36,7 +36,7 @@ uniform vec4 base_color_factor;
 uniform float metallic_factor;
 uniform float roughness_factor;
 const float PI = 3.141592653589793;
-const vec3 SCATTER_WRAP = vec3(0.60, 0.26, 0.16);  // diffuse wrap per channel at scatter 1
+const vec3 SCATTER_WRAP = vec3(0.50, 0.20, 0.10);  // diffuse wrap per channel at scatter 1
 
 vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier, vec4 material)
 {

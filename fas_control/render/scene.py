@@ -19,16 +19,16 @@ import numpy as np
 import trimesh
 
 BACKGROUND = (0.30, 0.31, 0.33)
-SKIN_COLOR = (0.66, 0.40, 0.30)
+SKIN_COLOR = (0.58, 0.32, 0.22)
 SKIN_ROUGHNESS = 0.62
 SCLERA_COLOR = (0.80, 0.77, 0.72)
 IRIS_COLOR = (0.28, 0.18, 0.10)
 PUPIL_COLOR = (0.02, 0.02, 0.02)
 MOUTH_COLOR = (0.16, 0.045, 0.05)
-LIP_COLOR = (0.55, 0.25, 0.22)
+LIP_COLOR = (0.45, 0.16, 0.14)
 LIP_SMOOTHING = 2  # rounds of neighbour averaging that soften the edge of the lip tint
 SOCKET_COLOR = (0.30, 0.13, 0.12)
-AMBIENT = (0.10, 0.095, 0.095)
+AMBIENT = (0.07, 0.065, 0.065)
 Y_FOV = np.radians(24.0)
 EYEBALL_RADIUS, IRIS_RADIUS, PUPIL_RADIUS = 0.66, 0.21, 0.085  # times the eye opening's width
 GIVEN_IRIS_RADIUS, GIVEN_PUPIL_RADIUS = 0.20, 0.08  # times the corner-to-corner width, for Face.eyeballs
@@ -36,9 +36,9 @@ IRIS_RIM_COLOR = (0.10, 0.065, 0.04)  # the darker limbal ring at the iris's edg
 LID_SHADOW = 0.45  # how much the upper lid darkens the top of the eyeball
 CORNEA_RATIO = 0.6  # cornea radius / eyeball radius (about 7.8 / 12 mm in people)
 FRAME_MARGIN = 1.12
-# The head, for framing: from below the chin (room for an open jaw) to above the skull, in units of
-# the chin-to-eye-line height (the eyes sit about half-way up a head).
-HEAD_BELOW_CHIN, HEAD_ABOVE_EYES = 0.30, 1.25
+# The head, for framing: what lies above HEAD_BELOW_CHIN x the chin-to-eye-line height below the chin
+# (room for an open jaw); the neck and shoulders below it stay out of the picture.
+HEAD_BELOW_CHIN = 0.30
 
 # Materials: (roughness, specular (x 0.04 = F0), scatter (wrap / subsurface amount), direct light
 # (1 = lit like open skin, less for parts inside the mouth that the lips and cheeks shade)).
@@ -48,7 +48,7 @@ PART_MATERIALS = {
     "lips": (LIP_COLOR, (0.30, 1.10, 1.0, 1.0)),
     "brow": ((0.060, 0.040, 0.028), (0.80, 0.35, 0.15, 1.0)),
     "lash": ((0.020, 0.016, 0.014), (0.70, 0.30, 0.0, 1.0)),
-    "hair": ((0.070, 0.048, 0.034), (0.45, 0.70, 0.10, 1.0)),
+    "hair": ((0.070, 0.048, 0.034), (0.70, 0.35, 0.10, 1.0)),
     "teeth": ((0.78, 0.74, 0.62), (0.28, 0.90, 0.35, 0.70)),
     "tongue": ((0.55, 0.17, 0.17), (0.35, 1.00, 1.0, 0.50)),
     "mouth_inner": ((0.24, 0.055, 0.055), (0.45, 0.70, 0.6, 0.30)),
@@ -61,8 +61,8 @@ DARK_MATERIAL = (0.9, 0.3, 0.0, 0.6)  # socket and mouth bag
 # (direction the light travels, colour, intensity): key from the viewer's upper left,
 # fill from the right, rim from behind and above.
 LIGHTS = (
-    ((0.65, -0.55, -0.9), (1.00, 0.95, 0.88), 3.4),
-    ((-0.9, 0.1, -0.7), (0.85, 0.92, 1.00), 0.9),
+    ((0.65, -0.55, -0.9), (1.00, 0.95, 0.88), 3.6),
+    ((-0.9, 0.1, -0.7), (0.85, 0.92, 1.00), 0.6),
     ((0.0, -0.6, 1.0), (1.00, 1.00, 1.00), 2.2),
 )
 
@@ -127,8 +127,8 @@ def frame_camera(vertices: np.ndarray, aspect: float, y_fov: float = Y_FOV,
 
 
 def head_points(face) -> np.ndarray:
-    """The rest vertices of the head (chin to skull top, with room for an open jaw), for framing;
-    every vertex where the face lacks the chin and eye landmarks (or the band is empty)."""
+    """The rest vertices of the head (everything above a little below the chin: room for an open
+    jaw), for framing; every vertex where the face lacks the chin and eye landmarks."""
     vertices = face.vertices
     if not _has(face, "chin", "eye_center_left", "eye_center_right"):
         return vertices
@@ -137,7 +137,7 @@ def head_points(face) -> np.ndarray:
     height = eye_y - chin_y
     if not height > 0:
         return vertices
-    inside = (vertices[:, 1] >= chin_y - HEAD_BELOW_CHIN * height) & (vertices[:, 1] <= eye_y + HEAD_ABOVE_EYES * height)
+    inside = vertices[:, 1] >= chin_y - HEAD_BELOW_CHIN * height  # the neck and below stay out
     return vertices[inside] if inside.sum() >= 3 else vertices
 
 
@@ -357,13 +357,20 @@ def skin_materials(face) -> np.ndarray | None:
     return _blend(weights, SKIN_MATERIAL, [PART_MATERIALS[key][1] for key, _ in weights])
 
 
-def skin_material():
-    """Warm, fairly rough, non-metallic skin (double-sided so lip insides never show the background)."""
+def closed_head(face) -> bool:
+    """True for a head whose skin closes over the mouth (part "mouth_inner", wound outward): its
+    back faces never show, so the renderer culls them (about a third off the draw)."""
+    return len((getattr(face, "parts", None) or {}).get("mouth_inner", ())) > 0
+
+
+def skin_material(double_sided: bool = True):
+    """Warm, fairly rough, non-metallic skin; double-sided for open masks, so lip insides never
+    show the background (closed_head faces cull their back faces instead)."""
     import pyrender
 
     return pyrender.MetallicRoughnessMaterial(
         baseColorFactor=(*SKIN_COLOR, 1.0), metallicFactor=0.0, roughnessFactor=SKIN_ROUGHNESS,
-        doubleSided=True, name="skin")
+        doubleSided=double_sided, name="skin")
 
 
 def merge_parts(parts: list[StaticPart]) -> StaticPart:
@@ -409,7 +416,7 @@ def build_scene(face, width: int, height: int, vertices=None, normals=None, part
     materials = {"skin": skin_materials(face)}
     scene = pyrender.Scene(bg_color=(*BACKGROUND, 1.0), ambient_light=AMBIENT, name=face.name)
     skin = pyrender.Primitive(positions=vertices, normals=normals, indices=face.faces,
-                              color_0=skin_colors(face), material=skin_material(), mode=4)
+                              color_0=skin_colors(face), material=skin_material(not closed_head(face)), mode=4)
     scene.add(pyrender.Mesh([skin], name="skin"))
     if parts and layout.parts:
         scene.add(pyrender.Mesh([_part_primitive(merge_parts(layout.parts))], name="static_parts"))
