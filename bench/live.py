@@ -67,20 +67,23 @@ def median_ms(fn, frames: int, warmup: int = 2) -> float:
     return float(np.median(times) * 1e3)
 
 
-def interleaved_ms(fns, frames: int, block: int = 5) -> list[float]:
-    """Median ms per call of each fn(i), timed in alternating blocks of `block` calls, so a busy
-    neighbour slows each about equally (the ratio between them is the figure to trust)."""
-    times = [[] for _ in fns]
+def interleaved_ms(fns, frames: int, block: int = 5) -> list[tuple[float, float]]:
+    """(median wall ms, mean CPU ms of this process, all threads) per call of each fn(i), timed in
+    alternating blocks of `block` calls, so a busy neighbour slows each about equally (the ratio
+    between them is the figure to trust; CPU time shows the cost without the wait for a core)."""
+    times, cpu = [[] for _ in fns], [0.0 for _ in fns]
     for fn in fns:
         fn(0)
         fn(1)
     for start in range(0, max(frames, block), block):
-        for fn, out in zip(fns, times):
+        for k, fn in enumerate(fns):
+            c0 = time.process_time()
             for i in range(start, start + block):
                 t0 = time.perf_counter()
                 fn(i)
-                out.append(time.perf_counter() - t0)
-    return [float(np.median(t) * 1e3) for t in times]
+                times[k].append(time.perf_counter() - t0)
+            cpu[k] += time.process_time() - c0
+    return [(float(np.median(t) * 1e3), c / len(t) * 1e3) for t, c in zip(times, cpu)]
 
 
 def wobbles(face, n: int = 8) -> list[np.ndarray]:
@@ -146,10 +149,11 @@ def breakdown(resolution: int | None, size: int, frames: int, view: str = "front
         weighting = getattr(getattr(renderer, "_normals", None), "weighting", "area")
         normals = frame_normals(renderer, VertexNormals(face.faces, len(face.vertices), weighting=weighting))
         normals_ms = median_ms(lambda i: normals(shapes[i % len(shapes)]), max(frames, 50))
-        render_ms, pbr_ms = interleaved_ms([lambda i: renderer.render(shapes[i % len(shapes)]),
-                                            lambda i: plain.render(shapes[i % len(shapes)])], frames)
+        (render_ms, render_cpu), (pbr_ms, pbr_cpu) = interleaved_ms(
+            [lambda i: renderer.render(shapes[i % len(shapes)]), lambda i: plain.render(shapes[i % len(shapes)])],
+            frames)
     return {"vertices": len(face.vertices), "resolution": resolution, "deform": deform_ms, "normals": normals_ms,
-            "render": render_ms, "render_pbr": pbr_ms}
+            "render": render_ms, "render_pbr": pbr_ms, "render_cpu": render_cpu, "pbr_cpu": pbr_cpu}
 
 
 def print_breakdown(parts, period_ms: float) -> None:
@@ -157,16 +161,19 @@ def print_breakdown(parts, period_ms: float) -> None:
     print(f"per-frame breakdown at 512x512 (median ms; frame period {period_ms:.2f} ms; budget "
           f"deform + render <= {BUDGET_MS:g} ms):")
     print(f"{'vertices':>9s} {'deform':>8s} {'normals':>8s} {'render':>8s} {'(draw)':>8s} {'pbr':>8s} "
-          f"{'skin/pbr':>8s} {'total':>8s} {'fps':>7s} {'fps 2-thr':>9s} {'budget':>7s} {'60 fps':>7s}")
+          f"{'skin/pbr':>8s} {'cpu':>6s} {'pbr cpu':>7s} {'total':>8s} {'fps':>7s} {'fps 2-thr':>9s} {'budget':>7s} "
+          f"{'60 fps':>7s}")
     for p in parts:
         total = p["deform"] + p["render"]
         pipelined = max(p["deform"], p["render"])  # loop thread deforms while the render thread draws
         print(f"{p['vertices']:9d} {p['deform']:8.2f} {p['normals']:8.2f} {p['render']:8.2f} "
               f"{p['render'] - p['normals']:8.2f} {p['render_pbr']:8.2f} {p['render'] / p['render_pbr']:8.2f} "
+              f"{p['render_cpu']:6.2f} {p['pbr_cpu']:7.2f} "
               f"{total:8.2f} {1e3 / total:7.1f} {1e3 / pipelined:9.1f} "
               f"{'yes' if total <= BUDGET_MS else 'no':>7s} {'yes' if total <= period_ms else 'no':>7s}")
     print("  render = Renderer.render (normals + upload + draw + readback), skin shading; (draw) = render - normals;")
     print("  pbr = the same with the plain metallic-roughness shading (the baseline); skin/pbr = their ratio;")
+    print("  cpu, pbr cpu = CPU ms per render summed over this process's threads (llvmpipe draws on several)")
     print("  fps = 1000 / (deform + render); fps 2-thr = 1000 / max(deform, render), the loop's two threads overlapped")
 
 
