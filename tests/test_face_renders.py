@@ -48,3 +48,66 @@ def test_rest_and_smile_render_as_a_lit_face_on_a_background(posed, test_output)
         images[pose] = image
     changed = np.abs(images["smile"].astype(int) - images["rest"].astype(int)).sum(axis=2) > 30
     assert changed.mean() > 0.002, f"{name}: the smile does not show in the picture"
+
+
+# ---------------------------------------------------------------- --view / --zoom on the commands
+
+
+def _png(path):
+    from PIL import Image
+
+    return np.asarray(Image.open(path).convert("RGB")).astype(int)
+
+
+def _covered(image):
+    from fas_control.render.scene import BACKGROUND
+
+    return np.abs(image - np.round(np.asarray(BACKGROUND) * 255)).sum(axis=2) > 30
+
+
+def test_expression_and_deform_render_the_asked_view_and_zoom(tmp_path):
+    from fas_control.cli import main
+
+    common = ["--face", "default", "--resolution", "3000"]
+    for view in ("front", "profile"):
+        assert main(["expression", "6+12", *common, "--width", "96", "--height", "96", "--view", view,
+                     "--render", str(tmp_path / f"e_{view}.png")]) == 0
+    assert main(["expression", "6+12", *common, "--width", "96", "--height", "96", "--zoom", "2",
+                 "--render", str(tmp_path / "e_zoom.png")]) == 0
+    front, profile, zoomed = (_png(tmp_path / f"e_{n}.png") for n in ("front", "profile", "zoom"))
+    assert np.abs(front - profile).mean() > 3
+    assert _covered(zoomed).mean() > 1.5 * _covered(front).mean()
+    assert main(["deform", *common, "--set", "jaw=2", "--out", str(tmp_path / "d.npz"), "--view", "three-quarter",
+                 "--render", str(tmp_path / "d.png")]) == 0
+    assert main(["deform", *common, "--set", "jaw=2", "--out", str(tmp_path / "d.npz"),
+                 "--render", str(tmp_path / "d_front.png")]) == 0
+    assert np.abs(_png(tmp_path / "d.png") - _png(tmp_path / "d_front.png")).mean() > 3
+
+
+def test_bad_view_or_zoom_is_a_usage_error(tmp_path, capsys):
+    from fas_control.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["expression", "12", "--view", "top", "--render", str(tmp_path / "x.png")])
+    assert exit_info.value.code == 2
+    with pytest.raises(SystemExit):
+        main(["expression", "12", "--zoom", "-1", "--render", str(tmp_path / "x.png")])
+    assert "zoom" in capsys.readouterr().err
+
+
+def test_au_sheet_and_replay_take_the_view(tmp_path, fixtures_dir):
+    from fas_control.cli import main
+
+    for view in ("front", "three-quarter"):
+        assert main(["au", "sheet", "--face", "default", "--resolution", "2000", "--size", "64", "--view", view,
+                     "--out", str(tmp_path / f"s_{view}.png")]) == 0
+    front, side = _png(tmp_path / "s_front.png"), _png(tmp_path / "s_three-quarter.png")
+    assert front.shape == side.shape and np.abs(front - side).mean() > 2
+    for view in ("front", "profile"):
+        out = tmp_path / f"r_{view}"
+        out.mkdir()
+        assert main(["replay", str(fixtures_dir / "openface-demo.csv"), "--face", "default", "--resolution", "2000",
+                     "--out", str(out), "--fps", "5", "--to", "0.2", "--size", "48", "--view", view,
+                     "--quiet"]) == 0
+    first = sorted((tmp_path / "r_front").glob("*.png"))[0].name
+    assert np.abs(_png(tmp_path / "r_front" / first) - _png(tmp_path / "r_profile" / first)).mean() > 3
