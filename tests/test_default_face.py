@@ -81,60 +81,195 @@ def test_landmarks_follow_the_frame_convention(face):
     assert p["forehead_center"][1] > p["brow_mid_left"][1] > p["eye_center_left"][1] > p["nose_tip"][1]
     assert p["nose_tip"][1] > p["upper_lip_center"][1] > p["lower_lip_center"][1] > p["chin"][1]
     assert p["upper_lid_left"][1] > p["lower_lid_left"][1]
-    width = np.ptp(face.vertices[:, 0])
-    height = np.ptp(face.vertices[:, 1])
-    assert 8.5 < width < 11.5 and 11.5 < height < 14.5
+    width = np.ptp(face.vertices[:, 0])  # the head with its ears
+    height = np.ptp(face.vertices[:, 1])  # from the bottom of the neck to the crown
+    assert 11.5 < width < 15.5 and 18.0 < height < 24.0
+    face_width = 2 * face.vertices[face.landmarks["eye_outer_corner_left"], 0]
+    assert 5.0 < face_width < 7.0
     assert 8.5 < p["forehead_center"][2] + 0.5 < 10.0
 
 
+def _skin_faces(face):
+    """Skin and mouth cavity triangles (everything but the rigid teeth and tongue)."""
+    rigid = np.concatenate([face.parts[n] for n in ("teeth_upper", "teeth_lower", "tongue")])
+    return np.delete(face.faces, rigid, axis=0)
+
+
+class _Mesh:
+    def __init__(self, vertices, faces):
+        self.vertices, self.faces = vertices, faces
+
+
 @pytest.mark.parametrize("resolution", [1000, None, 200000])
-def test_mesh_is_one_consistently_outward_surface_without_degenerate_triangles(resolution, faces_by_resolution, face):
+def test_mesh_is_consistently_outward_without_degenerate_triangles(resolution, faces_by_resolution, face):
     f = face if resolution is None else faces_by_resolution[resolution]
     mesh = trimesh.Trimesh(f.vertices, f.faces, process=False)
     assert f.faces.dtype == np.int64 and f.vertices.dtype == np.float64
     assert mesh.is_winding_consistent
-    components = trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(f.faces)))
-    assert len(components) == 1
     areas = mesh.area_faces
-    assert areas.min() > 0.02 * np.median(areas)
+    assert areas.min() > 0.01 * np.median(areas)
     unique_vertices = np.unique(np.round(f.vertices, 9), axis=0)
     assert len(unique_vertices) == len(f.vertices)
+    assert len(np.unique(np.sort(f.faces, axis=1), axis=0)) == len(f.faces)  # no duplicate triangles
     normals = mesh.vertex_normals
     for name in ("forehead_center", "cheek_left", "cheek_right", "chin", "nose_tip", "brow_mid_left"):
         assert normals[f.landmarks[name]][2] > 0.5, name
-    front = mesh.triangles_center[:, 2] > 8.0
-    assert (mesh.face_normals[front, 2] > 0).mean() > 0.97
+    skin = trimesh.Trimesh(f.vertices, _skin_faces(f), process=False)
+    centre = skin.triangles_center
+    front = (centre[:, 2] > 8.0) & (np.abs(centre[:, 1] + 2.2) > 0.8)
+    assert (skin.face_normals[front, 2] > 0).mean() > 0.93
+    outward = np.einsum("ij,ij->i", skin.face_normals, centre - [0.0, 2.5, 1.0])
+    assert (outward > 0).mean() > 0.9  # the skin faces away from the middle of the head
 
 
-def test_sides_of_the_head_curve_back(face):
-    mesh = trimesh.Trimesh(face.vertices, face.faces, process=False)
+@pytest.mark.parametrize("resolution", [1000, None, 200000])
+def test_skin_is_one_manifold_open_only_at_the_neck_and_the_eyes(resolution, faces_by_resolution, face):
+    f = face if resolution is None else faces_by_resolution[resolution]
+    skin = _skin_faces(f)
+    edges = np.sort(skin[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    _, counts = np.unique(edges, axis=0, return_counts=True)
+    assert counts.max() == 2  # every edge has one or two triangles: a manifold
+    mesh = trimesh.Trimesh(f.vertices, skin, process=False)
+    assert len(trimesh.graph.connected_components(mesh.face_adjacency, nodes=np.arange(len(skin)))) == 1
+    loops = _boundary_loops(_Mesh(f.vertices, skin))
+    assert len(loops) == 3  # the neck and the two eye openings; the mouth is sealed by its cavity
+    neck = max(loops, key=len)
+    assert f.vertices[sorted(neck), 1].max() < f.vertices[f.landmarks["chin"], 1] - 4.0
+    for loop in loops:
+        if loop is not neck:
+            assert f.vertices[sorted(loop), 1].mean() == pytest.approx(2.45, abs=0.3)
+
+
+def test_the_head_is_round_with_ears_and_a_neck(face):
+    mesh = trimesh.Trimesh(face.vertices, _skin_faces(face), process=False)
     v, normals = face.vertices, mesh.vertex_normals
     cheek = v[face.landmarks["cheek_left"]]
     level = np.abs(v[:, 1] - cheek[1]) < 0.2
+    front_of_ears = level & (v[:, 2] > 3.5)
     for sign in (1, -1):
-        widest = np.flatnonzero(level)[np.argmax(sign * v[level, 0])]
-        assert sign * normals[widest, 0] > 0.8  # the silhouette faces sideways
-        assert v[widest, 2] < cheek[2] - 1.5
-        assert v[level, 2].min() < cheek[2] - 3.0  # and the rim lies further back
+        widest = np.flatnonzero(front_of_ears)[np.argmax(sign * v[front_of_ears, 0])]
+        assert sign * normals[widest, 0] > 0.6  # the side of the face turns sideways
+        assert v[level, 2].min() < cheek[2] - 12.0  # the back of the skull
+        ear = level & (np.abs(v[:, 2] - 0.5) < 1.0)
+        skull = level & (np.abs(v[:, 2] + 1.5) < 0.5)
+        assert (sign * v[ear, 0]).max() > (sign * v[skull, 0]).max() + 0.6  # the ear stands out
+    neck = np.abs(v[:, 1] - (v[face.landmarks["chin"], 1] - 4.0)) < 0.2
+    assert 5.5 < np.ptp(v[neck, 0]) < 0.8 * np.ptp(v[level, 0])  # a neck narrower than the head
+    crown = v[:, 1].max()
+    assert crown > v[face.landmarks["forehead_center"], 1] + 3.0
 
 
-def test_eye_and_mouth_openings_are_boundary_loops(face):
-    loops = _boundary_loops(face)
-    assert len(loops) == 4  # outer rim, two eyes, mouth
+def test_eye_openings_are_boundary_loops_and_the_mouth_opens_into_its_cavity(face):
+    loops = _boundary_loops(_Mesh(face.vertices, _skin_faces(face)))
     lm = face.landmarks
     for side in ("left", "right"):
         names = [f"eye_center_{side}", f"upper_lid_{side}", f"lower_lid_{side}",
                  f"eye_inner_corner_{side}", f"eye_outer_corner_{side}"]
         loop = next(l for l in loops if lm[names[0]] in l)
         assert all(lm[n] in loop for n in names)
-        assert len(loop) < len(face.vertices) / 20  # the eye loop, not the outer rim
+        assert len(loop) < len(face.vertices) / 20  # the eye loop, not the neck
         eye = face.vertices[sorted(loop)]
         centre = face.vertices[[lm[names[1]], lm[names[2]]]].mean(axis=0)
         assert eye[:, 0].min() < centre[0] < eye[:, 0].max() and eye[:, 1].min() < centre[1] < eye[:, 1].max()
-    mouth = next(l for l in loops if lm["upper_lip_center"] in l)
-    assert all(lm[n] in mouth for n in ("lower_lip_center", "mouth_corner_left", "mouth_corner_right"))
+    on_boundary = set().union(*loops)
+    mouth = ("upper_lip_center", "lower_lip_center", "mouth_corner_left", "mouth_corner_right")
+    assert not any(lm[n] in on_boundary for n in mouth)
+    cavity = set(face.part_vertices("mouth_inner"))
+    assert all(lm[n] in cavity for n in mouth)  # the cavity starts at the lip edges
     assert lm["upper_lip_center"] != lm["lower_lip_center"]
-    assert len(mouth) < len(face.vertices) / 20
+
+
+@pytest.mark.parametrize("resolution", [1000, None, 200000])
+def test_teeth_and_tongue_are_closed_and_sit_on_their_side_of_the_mouth_line(resolution, faces_by_resolution, face):
+    f = face if resolution is None else faces_by_resolution[resolution]
+    lm = f.landmarks
+    line = f.vertices[[lm["mouth_corner_left"], lm["mouth_corner_right"]], 1].mean()
+    for name in ("teeth_upper", "teeth_lower", "tongue"):
+        part = trimesh.Trimesh(f.vertices, f.faces[f.parts[name]], process=False)
+        pieces = part.split(only_watertight=False)
+        assert all(p.is_watertight and p.is_winding_consistent and p.volume > 0 for p in pieces), name
+        assert len(pieces) >= (1 if name == "tongue" else 10)
+        y = f.vertices[f.part_vertices(name), 1]
+        if name == "teeth_upper":
+            assert y.min() > line
+        else:
+            assert y.max() < line
+    upper = f.vertices[f.part_vertices("teeth_upper")]
+    assert upper[:, 2].max() < f.vertices[lm["upper_lip_center"], 2] - 0.3  # behind the lips
+    cavity = f.vertices[f.part_vertices("mouth_inner")]
+    assert (cavity[:, 1] > line + 0.5).any() and (cavity[:, 1] < line - 0.5).any()  # palate and floor
+
+
+def test_teeth_and_tongue_are_inside_the_head(face):
+    triangles = face.vertices[_skin_faces(face)]
+    inner = np.concatenate([face.part_vertices(n) for n in ("teeth_upper", "teeth_lower", "tongue")])
+    # skin and cavity close the body: from a point in the mouth (not in the flesh) a ray forward
+    # (+z) crosses them an even number of times (0 through the lips' slit, 2 through a lip),
+    # and backward (-z) it crosses at least the back of the throat and of the head
+    for point in face.vertices[inner[::7]] + [1.3e-4, 0.7e-4, 0.0]:  # off the midline's edges
+        assert _forward_crossings(triangles, point) % 2 == 0, point
+        assert _forward_crossings(triangles * [1, 1, -1], point * [1, 1, -1]) >= 2, point
+
+
+def _forward_crossings(triangles, point):
+    """How many triangles the ray from `point` along +z passes through (2D point-in-triangle in x, y)."""
+    a, b, c = (triangles[:, i, :2] - point[:2] for i in range(3))
+    cross = lambda p, q: p[:, 0] * q[:, 1] - p[:, 1] * q[:, 0]  # noqa: E731
+    w_a, w_b, w_c = cross(b, c), cross(c, a), cross(a, b)
+    inside = ((w_a > 0) & (w_b > 0) & (w_c > 0)) | ((w_a < 0) & (w_b < 0) & (w_c < 0))
+    total = w_a + w_b + w_c
+    z = (w_a * triangles[:, 0, 2] + w_b * triangles[:, 1, 2] + w_c * triangles[:, 2, 2]) / np.where(total == 0, 1, total)
+    return int((inside & (z > point[2])).sum())
+
+
+def test_eyeballs_sit_under_the_lids(face):
+    lm = face.landmarks
+    for side, sign in (("left", 1), ("right", -1)):
+        centre, radius = face.eyeballs[side]
+        assert sign * centre[0] > 0
+        inner, outer = (face.vertices[lm[f"eye_{k}_corner_{side}"]] for k in ("inner", "outer"))
+        iris = 0.2 * np.linalg.norm(outer - inner)
+        upper, lower = face.vertices[lm[f"upper_lid_{side}"]], face.vertices[lm[f"lower_lid_{side}"]]
+        # the upper lid crosses the top of the iris, the lower lid sits near its bottom edge
+        assert centre[1] + 0.5 * iris < upper[1] < centre[1] + 0.95 * iris
+        assert centre[1] - 1.1 * iris < lower[1] < centre[1] - 0.8 * iris
+        lids = face.part_vertices(f"eye_{side}")
+        distance = np.linalg.norm(face.vertices[lids] - centre, axis=1)
+        near = np.abs(face.vertices[lids, 1] - centre[1]) < 0.6
+        near &= np.abs(face.vertices[lids, 0] - centre[0]) < 0.8
+        assert np.all(distance[near] > radius - 0.04)  # the lid margins touch the eyeball ...
+        assert np.median(distance[near]) < radius + 0.1  # ... and the lids lie on it
+    moved = face.transformed(np.eye(3), np.array([1.0, 2.0, 3.0]), 2.0)
+    np.testing.assert_allclose(moved.eyeballs["left"][0], 2.0 * face.eyeballs["left"][0] + [1, 2, 3])
+    assert moved.eyeballs["left"][1] == 2.0 * face.eyeballs["left"][1]
+
+
+PART_NAMES = ("lips", "eye_left", "eye_right", "lash_left", "lash_right", "brow_left", "brow_right", "hair",
+              "nostril_left", "nostril_right", "mouth_inner", "teeth_upper", "teeth_lower", "tongue")
+
+
+@pytest.mark.parametrize("resolution", [1000, None])
+def test_parts_are_named_and_do_not_overlap(resolution, faces_by_resolution, face):
+    f = face if resolution is None else faces_by_resolution[resolution]
+    for name in PART_NAMES:
+        part = f.parts[name]
+        assert len(part) > 0 and part.min() >= 0 and part.max() < len(f.faces), name
+        assert len(np.unique(part)) == len(part)
+    owners = np.zeros(len(f.faces), int)
+    for name in PART_NAMES:
+        if name not in ("lash_left", "lash_right", "nostril_left", "nostril_right"):
+            owners[f.parts[name]] += 1
+    assert owners.max() == 1  # lashes lie on the lids, nostrils on the nose; nothing else overlaps
+    for side, sign in (("left", 1), ("right", -1)):
+        for kind in ("brow", "lash", "eye"):
+            x = f.vertices[f.part_vertices(f"{kind}_{side}"), 0]
+            assert np.all(sign * x > 0), (kind, side)
+    brow_y = f.vertices[f.part_vertices("brow_left"), 1].mean()
+    lash_y = f.vertices[f.part_vertices("lash_left"), 1].mean()
+    eye_y = f.vertices[f.landmarks["eye_center_left"], 1]
+    lower_y = f.vertices[f.landmarks["lower_lid_left"], 1]
+    assert brow_y > eye_y + 0.5 and lower_y + 0.2 < lash_y < brow_y - 0.3  # the lashes edge the upper lid
+    assert f.part_vertices("nothing").size == 0
 
 
 def test_lip_edges_are_separate_vertices(face):
