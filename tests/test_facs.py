@@ -108,7 +108,7 @@ def test_dumps_library_round_trips(library, tmp_path):
 
 def test_shipped_emotions_file_parses():
     emotions = load_emotions(REPO / "configs" / "emotions.toml")
-    assert emotions["happiness"] == {"6": 1.0, "12": 1.0}
+    assert emotions["happiness"] == {"6": 1.0, "12": 1.0, "25": 1.0}
     assert emotions["surprise"] == {"1": 1.0, "2": 1.0, "5": 0.4, "26": 1.0}
     assert emotions["contempt"] == {"R12": 0.6, "R14": 0.8}
     assert set(emotions) == {"happiness", "sadness", "surprise", "fear", "anger", "disgust", "contempt"}
@@ -177,7 +177,7 @@ def test_load_emotions_warns_about_and_drops_missing_aus(library):
         emotions = load_emotions(REPO / "configs" / "emotions.toml", library)
     messages = [str(w.message) for w in caught]
     assert any("'happiness'" in m and "AU 6" in m for m in messages)
-    assert emotions["happiness"] == {"12": 1.0}
+    assert emotions["happiness"] == {"12": 1.0}   # 6 and 25 are not in the test library
     assert emotions.missing["surprise"] == ["2", "5"]
     assert emotions["surprise"] == {"1": 1.0, "26": 1.0}
     assert emotions.missing["contempt"] == ["R14"] and emotions["contempt"] == {"R12": 0.6}
