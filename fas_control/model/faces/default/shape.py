@@ -17,7 +17,7 @@ from scipy.special import fresnel
 FRONT_Z = 8.5  # z of the base surface on the midline at v = 0
 C_FACE = 5.4  # the face part of a row ends here (the features have faded out)
 C_BACK = C_FACE + 13.8  # the back midline (c ~ arc length)
-V_BOTTOM = -14.0  # bottom of the neck, front
+V_BOTTOM = -12.8  # bottom of the neck, front
 V_POLE = 14.9  # the crown (the last row is this point)
 
 # Eye openings (per side, in |u|): corners on the seam row, almond lid curves.
@@ -34,7 +34,7 @@ IRIS_CENTRE_V = 2.47  # the iris (radius 0.2 x the eye width) centre: the upper 
 # Mouth opening: a slit between the corners, lips nearly touching at rest.
 MOUTH_ROW = -2.2
 MOUTH_CORNER_U = 1.55
-MOUTH_GAP = 0.06
+MOUTH_GAP = 0.14
 MOUTH_BAND = 0.3
 
 BROW_ROW = 3.5
@@ -200,10 +200,16 @@ def _spiral_rate(v):
 
 def _row_width(v):
     """Half-width of the head at row v (the side point of the loop)."""
-    knots = [(V_BOTTOM, 3.75), (-10.0, 3.65), (-7.5, 3.75), (-5.6, 4.05), (-4.0, 4.55), (-2.0, 5.05),
-             (0.5, 5.35), (3.0, 5.5), (6.0, 5.45), (9.0, 4.95), (11.0, 4.3), (13.0, 3.0), (14.3, 1.6), (V_POLE, 0.0)]
+    knots = [(V_BOTTOM, 3.75), (-10.0, 3.65), (-7.5, 3.7), (-5.6, 3.85), (-4.0, 4.25), (-2.0, 4.85),
+             (0.5, 5.35), (3.0, 5.5), (5.0, 5.5)]
     k = np.array(knots)
-    return PchipInterpolator(k[:, 0], k[:, 1])(v)
+    low = PchipInterpolator(k[:, 0], k[:, 1], extrapolate=True)(np.minimum(v, 5.0))
+    # above the temples the skull rounds off like an ellipse up to the crown (seen from the front)
+    y, _ = front_point(v)
+    y0 = float(front_point(np.array([5.0]))[0][0])
+    t = np.clip((y - y0) / (CROWN[1] - y0), 0.0, 1.0)
+    dome = 5.5 * np.sqrt(np.clip(1.0 - t ** 2.2, 0.0, 1.0))
+    return np.where(v <= 5.0, low, np.minimum(dome, 5.5))
 
 
 def _face_scale(v):
