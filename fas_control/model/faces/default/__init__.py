@@ -23,7 +23,7 @@ from .shape import (BROW_ROW, C_FACE, EYE_CENTER_U, EYE_INNER_U, EYE_OUTER_U, EY
                     surface_point, upper_lip_border)
 
 DEFAULT_RESOLUTION = 30_000
-MIN_RESOLUTION = 1_000
+MIN_RESOLUTION = 200
 MAX_RESOLUTION = 2_000_000  # about 1 GB to build and deform; far beyond that a typo would exhaust memory
 
 # Landmark parameter positions: (|c|, v, which seam copy: "upper" | "lower" | None).
