@@ -113,8 +113,35 @@ def test_loads_the_documented_example_schema(tmp_path):
     doc = (REPO / "docs" / "rig-format.md").read_text()
     example = doc.split("```toml\n", 1)[1].split("```", 1)[0]
     rig = load_rig(write(tmp_path, example))
-    assert [m.type for m in rig.muscles] == ["linear", "sheet", "sphincter_mouth", "sphincter_eye"]
+    assert [m.type for m in rig.muscles] == ["linear", "sheet", "sphincter_mouth", "sphincter_eye", "eyelid"]
     assert rig.jaw is not None and rig.jaw.corners == ("mouth_corner_left", "mouth_corner_right")
+    assert rig.jaw.roundness == 0.6
+    lid = rig.muscles[-1].params
+    assert lid["corners"] == ("eye_inner_corner_left", "eye_outer_corner_left") and lid["direction"] == "close"
+
+
+def test_rig_types_module_breaks_the_waters_import_cycle():
+    """faces/waters.py needs the rig's data types only; rig.py re-exports them."""
+    import ast
+    from fas_control.model import rig, rig_types
+    source = (REPO / "fas_control" / "model" / "faces" / "waters.py").read_text()
+    imported = {n.module for n in ast.walk(ast.parse(source)) if isinstance(n, ast.ImportFrom)}
+    assert "rig" not in imported and "rig_types" in imported
+    assert rig.Muscle is rig_types.Muscle and rig.PointRef is rig_types.PointRef
+
+
+@pytest.mark.parametrize("weight, words", [
+    ("roundness = 1.5", ["roundness", "<= 1"]),
+    ('shape = "round"', ["weight", "roundness"]),
+])
+def test_jaw_roundness_is_validated(tmp_path, weight, words):
+    text = ('[jaw]\npivot = [0.0, 0.0, 0.0]\n'
+            f'weight = {{ corners = ["a", "b"], falloff = 1.5, {weight} }}\n')
+    with pytest.raises(ConfigError) as info:
+        parse_rig(text, "jaw.toml")
+    assert str(info.value).startswith("jaw.toml:3: jaw")
+    for w in words:
+        assert w in str(info.value)
 
 
 @pytest.mark.parametrize("old, new, line_key, field, words", [
