@@ -46,7 +46,9 @@ class EyelidField:
     weights: object            # (k, K) dense or CSR: fade and blur of the margin samples onto the lid
     raise_turn: np.ndarray     # (k,) radians at activation 1 (raise only)
     raise_limit: float         # largest safe raise turn at the margin (radians)
-    to_complex: np.ndarray     # (3,) complex: rel @ to_complex = forward + i up coordinate
+    plane: np.ndarray          # (3, 2): columns up, forward
+    centre_yz: np.ndarray      # (2,): the centre's up, forward coordinates
+    centre_local: np.ndarray   # (3,): the centre in frame coordinates
 
 
 def _polar(points, centre, frame):
@@ -183,32 +185,37 @@ def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index
     raise_turn = np.radians(float(params.get("degrees", 0.0))) * (weights @ profile)
     raise_limit = RAISE_SAFETY * reach / FADE_SLOPE
     return EyelidField(name, direction, index, centre, frame, upper, lower, weights,
-                       np.asarray(raise_turn).ravel(), raise_limit, frame[2] + 1j * frame[1])
+                       np.asarray(raise_turn).ravel(), raise_limit, frame[1:].T.copy(), frame[1:] @ centre,
+                       frame @ centre)
 
 
 def turn_lid(positions, field: EyelidField, a: float) -> None:
     """Apply one eyelid at activation `a` to `positions` (N, 3) in place (a few vectorised steps)."""
     if a == 0.0 or len(field.index) == 0:
         return
-    centre, frame = field.centre, field.frame
-    w = positions[field.index] @ field.to_complex - centre @ field.to_complex  # forward + i up, from the centre
+    frame = field.frame
+    yz = positions[field.index] @ field.plane - field.centre_yz     # (k, 2): up, forward from the centre
     if field.direction == "close":
         c = min(a, 1.0)
-        upper = (positions[field.upper] - centre) @ frame.T
-        lower = (positions[field.lower] - centre) @ frame.T
+        upper = positions[field.upper] @ frame.T - field.centre_local
+        lower = positions[field.lower] @ frame.T - field.centre_local
         order = np.argsort(lower[:, 0])
         lower = lower[order]
         # the target of each upper margin vertex: the point of the lower margin polyline at its
         # current lateral position s (the muscles before may have moved either margin)
-        target = np.interp(upper[:, 0], lower[:, 0], lower[:, 2]) + 1j * np.interp(upper[:, 0], lower[:, 0], lower[:, 1])
-        here = upper[:, 2] + 1j * upper[:, 1]
-        gap = np.clip(np.angle(here) - np.angle(target), 0.0, None)
-        spread = field.weights @ np.column_stack([gap, np.abs(target) - np.abs(here)])
-        turn, grow = -c * spread[:, 0], c * spread[:, 1]
-        radius = np.abs(w)
-        factor = np.exp(1j * turn) * np.where(radius > 0, (radius + grow) / np.where(radius > 0, radius, 1.0), 1.0)
+        ty = np.interp(upper[:, 0], lower[:, 0], lower[:, 1])
+        tz = np.interp(upper[:, 0], lower[:, 0], lower[:, 2])
+        gap = np.clip(np.arctan2(upper[:, 1], upper[:, 2]) - np.arctan2(ty, tz), 0.0, None)
+        grow = np.hypot(ty, tz) - np.hypot(upper[:, 1], upper[:, 2])
+        spread = field.weights @ np.column_stack([gap, grow])
+        turn = -c * spread[:, 0]
+        radius = np.hypot(yz[:, 0], yz[:, 1])
+        scale = 1.0 + c * spread[:, 1] / np.where(radius > 0, radius, 1.0)
     else:
         peak = float(field.raise_turn.max()) if len(field.raise_turn) else 0.0
-        factor = np.exp(1j * field.raise_turn * (min(a, field.raise_limit / peak) if peak > 0 else 0.0))
-    step = w * (factor - 1.0)
-    positions[field.index] += np.outer(step.real, frame[2]) + np.outer(step.imag, frame[1])
+        turn = field.raise_turn * (min(a, field.raise_limit / peak) if peak > 0 else 0.0)
+        scale = 1.0
+    cos, sin = np.cos(turn) * scale, np.sin(turn) * scale
+    y, z = yz[:, 0], yz[:, 1]
+    step = np.column_stack([cos * y + sin * z - y, cos * z - sin * y - z])  # turn from forward toward up
+    positions[field.index] += step @ field.plane.T
