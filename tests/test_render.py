@@ -176,29 +176,71 @@ def default_face():
     return make_default_face(6000)
 
 
-def test_openings_never_show_the_background(default_face):
-    """Eye and mouth openings of the default face are filled by eyeballs and mouth bag, at rest
-    and with the mouth pulled open, and the parts stay inside the face's silhouette."""
+def _holes(mask):
     from scipy.ndimage import binary_fill_holes
 
+    return binary_fill_holes(mask) & ~mask
+
+
+def test_openings_of_an_open_mask_never_show_the_background(waters_dir):
+    """A mask's eye and mouth openings (the Waters face) are filled by eyeballs and the mouth bag,
+    at rest and with the mouth pulled open, and the parts stay inside the face's silhouette."""
+    from scipy.ndimage import binary_fill_holes
+
+    from fas_control.model import load_face
     from fas_control.render import Renderer
 
+    face, _rig = load_face(f"waters:{waters_dir}")
     size = 192
-    opened = default_face.vertices.copy()
-    lower_lip = default_face.vertices[default_face.landmarks["lower_lip_center"]]
-    below_mouth = np.exp(-np.sum((default_face.vertices[:, :2] - lower_lip[:2]) ** 2, axis=1) / 0.8)
-    opened[:, 1] -= 1.2 * below_mouth * (default_face.vertices[:, 1] <= lower_lip[1] + 1e-9)
-    with Renderer(default_face, size, size, parts=False) as skin_only, \
-            Renderer(default_face, size, size, parts=True) as full:
+    opened = face.vertices.copy()
+    lower_lip = face.landmark_position("lower_lip_center")
+    width = np.linalg.norm(face.landmark_position("mouth_corner_left") - face.landmark_position("mouth_corner_right"))
+    below_mouth = np.exp(-np.sum((face.vertices[:, :2] - lower_lip[:2]) ** 2, axis=1) / (0.5 * width) ** 2)
+    opened[:, 1] -= 0.4 * width * below_mouth * (face.vertices[:, 1] <= lower_lip[1] + 1e-9)
+    with Renderer(face, size, size, parts=False) as skin_only, Renderer(face, size, size, parts=True) as full:
         hole_counts = []
-        for vertices in (default_face.vertices, opened):
+        for vertices in (face.vertices, opened):
             bare = background_mask(skin_only.render(vertices))
-            hole_counts.append((binary_fill_holes(bare) & ~bare).sum())
+            hole_counts.append(_holes(bare).sum())
             covered = background_mask(full.render(vertices))
             assert (binary_fill_holes(bare) & ~covered).sum() <= 2
             assert not (covered & ~binary_fill_holes(bare)).any()
     assert hole_counts[0] > 20  # open eyes at rest
     assert hole_counts[1] > hole_counts[0] + 20  # and an open mouth
+
+
+def test_the_default_head_shows_no_background_and_its_teeth_when_the_jaw_opens(default_face):
+    """The default head: eyeballs fill the eye openings (the view through them would otherwise
+    show the background past the culled inside of the skull); the sealed mouth cavity shows dark,
+    and opening the jaw shows off-white teeth between the lips, which at rest hide them."""
+    from fas_control.model import Deformer, load_face
+    from fas_control.render import Renderer
+
+    default_face, rig = load_face("default", resolution=6000)
+    deformer = Deformer(default_face, rig)
+    size = 256
+    with Renderer(default_face, size, size, parts=False) as skin_only, \
+            Renderer(default_face, size, size, zoom=1.5) as full:
+        assert _holes(background_mask(skin_only.render())).sum() > 20  # open eyes, seen through
+        layout = full.face_scene.layout
+        images = {jaw: full.render(deformer.deform({}, jaw=jaw)) for jaw in (0.0, 4.0)}
+    for image in images.values():
+        assert _holes(background_mask(image)).sum() <= 2
+    top = project(layout, default_face.landmark_position("nose_tip"), size)[0]
+    bottom = project(layout, default_face.landmark_position("chin"), size)[0]
+    left = project(layout, default_face.landmark_position("mouth_corner_right"), size)[1]
+    right = project(layout, default_face.landmark_position("mouth_corner_left"), size)[1]
+
+    def teeth(image):
+        rgb = image[top:bottom, left:right].astype(int)
+        return int(((rgb.min(axis=2) > 140) & (np.ptp(rgb, axis=2) < 45)).sum())
+
+    def cavity(image):
+        rgb = image[top:bottom, left:right].astype(int)
+        return int(((rgb.max(axis=2) < 90) & (rgb[:, :, 0] > rgb[:, :, 2] + 8)).sum())
+
+    assert teeth(images[4.0]) > teeth(images[0.0]) + 30
+    assert cavity(images[4.0]) > cavity(images[0.0]) + 30  # the dark red mouth inside
 
 
 def test_lips_are_tinted_and_coloured_skin_updates_in_place(default_face):
@@ -211,17 +253,12 @@ def test_lips_are_tinted_and_coloured_skin_updates_in_place(default_face):
         rest = renderer.render()
         assert not np.array_equal(renderer.render(moved), rest)
         np.testing.assert_array_equal(renderer.render(), rest)
-        camera = renderer.face_scene.layout.camera_pose
-    lip = default_face.vertices[default_face.landmarks["lower_lip_center"]] + [0, -0.15, 0]
-    cheek = default_face.vertices[default_face.landmarks["cheek_left"]]
-    focal = size / 2 / np.tan(np.radians(24.0) / 2)
-
-    def pixel(point):
-        rel = point - camera[:3, 3]
-        return rest[int(size / 2 - focal * rel[1] / -rel[2]), int(size / 2 + focal * rel[0] / -rel[2])].astype(int)
-
-    lip_rgb, cheek_rgb = pixel(lip), pixel(cheek)
-    assert lip_rgb[0] - lip_rgb[1] > cheek_rgb[0] - cheek_rgb[1] + 10  # redder than the cheek
+        layout = renderer.face_scene.layout
+    lips = np.unique(default_face.faces[default_face.parts["lips"]])
+    pixels = np.array([project(layout, p, size) for p in default_face.vertices[lips]])
+    lip_rgb = np.median(rest[pixels[:, 0], pixels[:, 1]].astype(int), axis=0)
+    cheek_rgb = rest[project(layout, default_face.landmark_position("cheek_left"), size)].astype(int)
+    assert lip_rgb[0] / lip_rgb[1] > cheek_rgb[0] / cheek_rgb[1] + 0.1  # redder than the cheek
 
 
 def test_skin_colors_soften_the_lip_edge():
@@ -809,33 +846,26 @@ def test_eyes_have_a_wet_highlight(default_face):
     assert (eye.max(axis=2) < 60).sum() >= 20  # and the pupil
 
 
-def eyeballs_of(face):
-    """Face.eyeballs for `face` where the old layout puts them (centre, radius)."""
-    out = {}
-    for side in ("left", "right"):
-        ball = eye_parts(face, side)[0].vertices
-        center = (ball.max(axis=0) + ball.min(axis=0)) / 2
-        out[side] = (center, float((ball[:, 0].max() - ball[:, 0].min()) / 2))
-    return out
-
-
 def test_given_eyeballs_show_inside_a_closed_head(default_face):
-    """A face that places its own eyeballs gets them depth-tested: the back of a closed head (here a
-    plate behind the face) no longer hides them, and a lid pushed a little into the eyeball still
-    covers it. The old trick (parts always behind the skin) would show the plate in the eye."""
+    """The default head places its own eyeballs (Face.eyeballs): they are depth-tested, so the
+    inside of the skull (here drawn double-sided, so it would show) does not hide them, and a lid
+    pushed a little into the eyeball still covers it. The old trick (parts always behind the
+    skin) shows the inside of the skull in the eye instead."""
     from fas_control.render import Renderer
-    from fas_control.render.scene import given_eyeball
+    from fas_control.render.scene import closed_head, given_eyeball
 
     size = 192
-    low, high = default_face.vertices.min(axis=0), default_face.vertices.max(axis=0)
-    back = plate(((low[0] + high[0]) / 2, (low[1] + high[1]) / 2), float((high - low).max()), low[2] - 0.5)
-    eyeballs = eyeballs_of(default_face)
-    closed_old = with_extra(default_face, *back)
-    closed_new = with_extra(default_face, *back, eyeballs=eyeballs)
-    assert given_eyeball(closed_new, "left")[1] == pytest.approx(eyeballs["left"][1])
+    eyeballs = default_face.eyeballs
+    assert given_eyeball(default_face, "left")[1] == pytest.approx(eyeballs["left"][1])
+    open_parts = {k: v for k, v in default_face.parts.items() if k != "mouth_inner"}
+    # double-sided (no mouth_inner: not a closed head), without and with its own eyeballs
+    old = Face(default_face.name, default_face.vertices, default_face.faces, default_face.landmarks, open_parts)
+    new = Face(default_face.name, default_face.vertices, default_face.faces, default_face.landmarks, open_parts)
+    new.eyeballs = eyeballs
+    assert not closed_head(new)
     images = {}
-    for name, subject in (("old", closed_old), ("new", closed_new)):
-        with Renderer(subject, size, size) as renderer:
+    for name, subject in (("old", old), ("new", new)):
+        with Renderer(subject, size, size, zoom=2.0) as renderer:
             images[name] = renderer.render()
             if name == "new":
                 layout = renderer.face_scene.layout
@@ -846,18 +876,17 @@ def test_given_eyeballs_show_inside_a_closed_head(default_face):
                     moved = subject.vertices.copy()
                     moved[lids, 2] -= depth * radius  # the lid dips into the eyeball (or far behind it)
                     images[name] = renderer.render(moved)
-    pupil = project(layout, eyeballs["left"][0] + [0, 0, eyeballs["left"][1]], size)
+    pupil = project(layout, center + [0, 0, radius], size)
     assert images["new"][pupil].max() < 60  # the pupil
-    assert images["old"][pupil].max() > 100  # the plate (skin) hides it without the depth test
     row, col = project(layout, center, size)
     window = (slice(row - 12, row + 12), slice(col - 16, col + 16))
 
-    def eyeball_pixels(image):  # sclera and iris are grey to brown; skin (and lids) red-brown
+    def eyeball_pixels(image):  # the sclera: light grey-white (skin and lids are red-brown)
         rgb = image[window].astype(int)
-        return int((rgb[:, :, 0] - rgb[:, :, 1] < 30).sum())
+        return int(((rgb[:, :, 0] - rgb[:, :, 1] < 30) & (rgb.min(axis=2) > 110)).sum())
 
     shown = {name: eyeball_pixels(image) for name, image in images.items()}
-    assert shown["new"] > 20 and shown["old"] < 5  # the old trick: the plate fills the eye
+    assert shown["new"] > 20 and shown["old"] < 5  # without the depth test the inside of the skull hides it
     assert abs(shown["sunk"] - shown["new"]) <= 0.15 * shown["new"]  # the lids still cover as much
     assert shown["buried"] > 1.3 * shown["new"]  # lids far behind the eyeball do not show
 
