@@ -8,6 +8,8 @@ from ..errors import FasError
 from ..facs.faces import face_kind, library_path_for, load_deformer
 from ..facs.library import AUEntry, check_au_number, load_library
 
+SHEET_ZOOM = 1.4  # the sheet is for reading faces: brows to chin fill the cell
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     common = argparse.ArgumentParser(add_help=False)
@@ -32,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--resolution", type=int, default=None, help="mesh resolution for generated faces")
     from ..render.view import add_view_arguments
 
-    add_view_arguments(p)
+    add_view_arguments(p, zoom=SHEET_ZOOM)
 
 
 def parse_assignments(values: list[str]) -> tuple[dict[str, float], float | None, str | None, str | None]:

@@ -270,12 +270,17 @@ def layout_face(face, width: int, height: int, view: str = "front", zoom: float 
     """Camera, lights and static parts for `face` at rest, for a width x height image.
 
     The camera frames the head (head_points) from `view` (view.VIEWS) and `zoom` narrows its field
-    of view (2 = the head twice as large); the lights turn with the camera, so every view is lit alike.
+    of view (2 = the head twice as large), its centre moving toward the face's; the lights turn
+    with the camera, so every view is lit alike.
     """
     from .view import check_zoom, view_yaw, yaw_rotation
 
     yaw, zoom = view_yaw(view), check_zoom(zoom)
     camera_pose, z_near, z_far = frame_camera(head_points(face), width / height, yaw=yaw)
+    if zoom > 1 and _has(face, "chin", "eye_center_left", "eye_center_right"):
+        # zooming in moves the view's centre from the head's toward the face's (eyes to chin)
+        face_y = (_point(face, "eye_center_left")[1] + _point(face, "eye_center_right")[1]) / 4 + _point(face, "chin")[1] / 2
+        camera_pose[1, 3] += (face_y - camera_pose[1, 3]) * (1.0 - 1.0 / zoom)
     rotation = yaw_rotation(yaw)
     target = camera_pose[:3, 3] - camera_pose[:3, 2]
     light_poses = [look_along(rotation @ np.asarray(direction), target) for direction, _, _ in LIGHTS]

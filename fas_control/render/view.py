@@ -43,12 +43,12 @@ def _zoom(text: str) -> float:
         raise argparse.ArgumentTypeError(f"{text!r} is not a positive number") from None
 
 
-def add_view_arguments(parser) -> None:
-    """Add `--view {front,three-quarter,profile}` and `--zoom X` to a rendering command."""
+def add_view_arguments(parser, zoom: float = 1.0) -> None:
+    """Add `--view {front,three-quarter,profile}` and `--zoom X` (default `zoom`) to a rendering command."""
     parser.add_argument("--view", choices=tuple(VIEWS), default=DEFAULT_VIEW,
                         help="camera view of the head (default front)")
-    parser.add_argument("--zoom", type=_zoom, default=1.0, metavar="X",
-                        help="magnify the head X times (default 1: the whole head in the picture)")
+    parser.add_argument("--zoom", type=_zoom, default=zoom, metavar="X",
+                        help=f"magnify the head X times (default {zoom:g}; 1: the whole head in the picture)")
 
 
 def view_options(args) -> dict:
