@@ -416,3 +416,21 @@ def test_record_au_accepts_numpy_values_from_the_live_loop(lib_path):
                       muscle_names=MUSCLES)
     assert entry.muscles == {"zyg_left": 0.5, "zyg_right": 0.25} and entry.jaw == 1.0
     assert type(load_library(lib_path).aus[12].jaw) is float
+
+
+@pytest.mark.parametrize("face", ["default", "waters"])
+def test_pipeline_on_shipped_files_warns_about_no_missing_au(request, face):
+    """live, replay and demo build their pipeline this way: no missing-AU warning for shipped files."""
+    import warnings
+
+    from fas_control.pipeline import Pipeline
+
+    spec = face if face == "default" else f"waters:{request.getfixturevalue('waters_dir')}"
+    mappings = sorted((REPO / "configs" / "mappings").glob("*.toml"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for mapping in mappings:
+            if face == "waters" and mapping.stem == "expression-editor":
+                continue   # binds the default rig's muscle names
+            pipeline = Pipeline.build(spec, mapping_path=mapping)
+            assert pipeline.resolver is not None
