@@ -174,8 +174,9 @@ def test_eye_openings_are_boundary_loops_and_the_mouth_opens_into_its_cavity(fac
     on_boundary = set().union(*loops)
     mouth = ("upper_lip_center", "lower_lip_center", "mouth_corner_left", "mouth_corner_right")
     assert not any(lm[n] in on_boundary for n in mouth)
-    cavity = set(face.part_vertices("mouth_inner"))
-    assert all(lm[n] in cavity for n in mouth)  # the cavity starts at the lip edges
+    lips = face.faces[face.parts["lips"]]
+    roll = lips[np.isin(lips, face.part_vertices("mouth_inner")).any(axis=1)]  # lip triangles reaching the cavity
+    assert all(lm[n] in roll for n in mouth)  # from the lip edges the lips roll in and the cavity begins
     assert lm["upper_lip_center"] != lm["lower_lip_center"]
 
 
@@ -434,3 +435,15 @@ def test_render_at_rest(face, test_output):
     covered = np.abs(image - background).sum(axis=2) > 30
     assert 0.3 < covered.mean() < 0.9
     assert covered[image.shape[0] // 2, image.shape[1] // 2]
+
+
+def test_the_cavity_lies_inside_the_skin(face):
+    """Just behind every cavity vertex (away from the air of the mouth) is flesh: a ray forward from
+    there leaves the closed skin-and-cavity surface an odd number of times, so no wall pokes out."""
+    faces = _skin_faces(face)
+    normals = trimesh.Trimesh(face.vertices, faces, process=False).vertex_normals
+    triangles = face.vertices[faces]
+    cavity = face.part_vertices("mouth_inner")
+    for i in cavity[::2]:
+        point = face.vertices[i] - 0.01 * normals[i] + [1.3e-4, 0.7e-4, 0.0]
+        assert _forward_crossings(triangles, point) % 2 == 1, face.vertices[i]

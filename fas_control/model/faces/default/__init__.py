@@ -147,7 +147,9 @@ def make_default_face(resolution: int | None = None) -> Face:
     lip_centre = vertices[upper_ids[np.argmin(np.abs(cols[c]))]]
     front_z = float(lip_centre[2]) - mouth.TEETH_FRONT
     parts_v = [vertices, cavity_v]
-    parts_f = {"skin": skin, "mouth_inner": cavity_f}
+    # the inner roll of the lips (the cavity's first ring of triangles) is lip, not cavity
+    roll = np.isin(cavity_f, np.concatenate([upper_ids, lower_ids, corners])).any(axis=1)
+    parts_f = {"skin": skin, "lip_roll": cavity_f[roll], "mouth_inner": cavity_f[~roll]}
     offset = len(vertices) + len(cavity_v)
     for name, (tv, tf) in (
         ("teeth_upper", mouth.teeth(front_z, line_y, True, *teeth_detail)[:2]),
@@ -171,6 +173,7 @@ def make_default_face(resolution: int | None = None) -> Face:
         d = np.abs(params[:, 0] - u) + np.abs(params[:, 1] - v)
         landmarks[name] = int(np.argmin(d))
     parts.update(_skin_parts(params, skin, seams["eye"], seams["mouth"], n_quads, n_cols))
+    parts["lips"] = np.concatenate([parts["lips"], parts.pop("lip_roll")])
     return Face("default", all_vertices, faces, landmarks, parts=parts, eyeballs=eyeballs())
 
 
