@@ -189,7 +189,7 @@ def test_teeth_and_tongue_are_closed_and_sit_on_their_side_of_the_mouth_line(res
         part = trimesh.Trimesh(f.vertices, f.faces[f.parts[name]], process=False)
         pieces = part.split(only_watertight=False)
         assert all(p.is_watertight and p.is_winding_consistent and p.volume > 0 for p in pieces), name
-        assert len(pieces) >= (1 if name == "tongue" else 10)
+        assert len(pieces) >= (1 if name == "tongue" else 6)  # ten a row, the six front ones on coarse grids
         y = f.vertices[f.part_vertices(name), 1]
         if name == "teeth_upper":
             assert y.min() > line
@@ -447,3 +447,47 @@ def test_the_cavity_lies_inside_the_skin(face):
     for i in cavity[::2]:
         point = face.vertices[i] - 0.01 * normals[i] + [1.3e-4, 0.7e-4, 0.0]
         assert _forward_crossings(triangles, point) % 2 == 1, face.vertices[i]
+
+
+def _crossing_edges(vertices, faces, chunk=400):
+    """Edges that pass through a triangle they do not share a vertex with (a self-intersection)."""
+    edges = np.unique(np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    tri = vertices[faces]
+    t_lo, t_hi = tri.min(axis=1), tri.max(axis=1)
+    found = []
+    for start in range(0, len(edges), chunk):
+        e = edges[start:start + chunk]
+        p, q = vertices[e[:, 0]], vertices[e[:, 1]]
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        ei, ti = np.nonzero(np.all((lo[:, None] <= t_hi[None]) & (hi[:, None] >= t_lo[None]), axis=2))
+        keep = ~(faces[ti] == e[ei, 0:1]).any(axis=1) & ~(faces[ti] == e[ei, 1:2]).any(axis=1)
+        ei, ti = ei[keep], ti[keep]
+        a, b, c = tri[ti, 0], tri[ti, 1], tri[ti, 2]
+        d = q[ei] - p[ei]
+        e1, e2 = b - a, c - a
+        h = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, h)
+        ok = np.abs(det) > 1e-12
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s = p[ei] - a
+        u = inv * np.einsum("ij,ij->i", s, h)
+        qv = np.cross(s, e1)
+        v = inv * np.einsum("ij,ij->i", d, qv)
+        t = inv * np.einsum("ij,ij->i", e2, qv)
+        hit = ok & (u > 1e-9) & (v > 1e-9) & (u + v < 1 - 1e-9) & (t > 1e-9) & (t < 1 - 1e-9)
+        found.extend(start + ei[hit])
+    return edges[np.unique(np.asarray(found, dtype=int))] if found else np.zeros((0, 2), int)
+
+
+@pytest.mark.parametrize("resolution", [1000, 5000])
+def test_no_self_intersection_at_rest(resolution, faces_by_resolution):
+    f = faces_by_resolution[resolution]
+    crossing = _crossing_edges(f.vertices, f.faces)
+    assert len(crossing) == 0, f.vertices[crossing[:5].ravel()]
+
+
+def test_the_crossing_check_finds_a_pierced_triangle():
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, -1], [0.2, 0.2, 1], [0.3, 0.2, 1]], float)
+    assert len(_crossing_edges(vertices, np.array([[0, 1, 2], [3, 4, 5]]))) == 2  # two edges pierce it
+    apart = vertices + np.array([[0, 0, 0]] * 3 + [[0, 0, 2]] * 3)  # lifted clear of the first triangle
+    assert len(_crossing_edges(apart, np.array([[0, 1, 2], [3, 4, 5]]))) == 0

@@ -98,12 +98,15 @@ def eyeballs() -> dict[str, tuple[np.ndarray, float]]:
 
 
 def _detail(resolution):
-    """(teeth (n_lat, n_lon), tongue (n_lat, n_lon), cavity-ish vertex estimate) for a resolution."""
+    """(teeth per side, tooth (n_lat, n_lon), tongue (n_lat, n_lon)) for a resolution: on coarse
+    grids the cavity's walls are coarse chords, so only the front teeth fit inside them."""
+    if resolution < 3_000:
+        return 3, (3, 6), (5, 8)
     if resolution < 8_000:
-        return (3, 6), (5, 8)
+        return 5, (3, 6), (5, 8)
     if resolution < 100_000:
-        return (5, 10), (8, 16)
-    return (8, 16), (14, 28)
+        return 5, (5, 10), (8, 16)
+    return 5, (8, 16), (14, 28)
 
 
 def _spacing_for(target):
@@ -126,8 +129,8 @@ def make_default_face(resolution: int | None = None) -> Face:
         raise FasError(f"default face: resolution {resolution} is below the minimum {MIN_RESOLUTION}")
     if resolution > MAX_RESOLUTION:
         raise FasError(f"default face: resolution {resolution} is above the maximum {MAX_RESOLUTION:,}")
-    teeth_detail, tongue_detail = _detail(resolution)
-    inner = 20 * (teeth_detail[0] * teeth_detail[1] + 2) + tongue_detail[0] * tongue_detail[1] + 2
+    per_side, teeth_detail, tongue_detail = _detail(resolution)
+    inner = 4 * per_side * (teeth_detail[0] * teeth_detail[1] + 2) + tongue_detail[0] * tongue_detail[1] + 2
     spacing = _spacing_for(resolution - inner)
     cavity_count = len(mouth.CAVITY_RINGS) * 2 * 2 * MOUTH_CORNER_U / spacing  # rings x loop length
     spacing = _spacing_for(resolution - inner - cavity_count)
@@ -152,8 +155,8 @@ def make_default_face(resolution: int | None = None) -> Face:
     parts_f = {"skin": skin, "lip_roll": cavity_f[roll], "mouth_inner": cavity_f[~roll]}
     offset = len(vertices) + len(cavity_v)
     for name, (tv, tf) in (
-        ("teeth_upper", mouth.teeth(front_z, line_y, True, *teeth_detail)[:2]),
-        ("teeth_lower", mouth.teeth(front_z - 0.13, line_y, False, *teeth_detail)[:2]),
+        ("teeth_upper", mouth.teeth(front_z, line_y, True, *teeth_detail, per_side)[:2]),
+        ("teeth_lower", mouth.teeth(front_z - 0.13, line_y, False, *teeth_detail, per_side)[:2]),
         ("tongue", mouth.tongue(front_z - 0.13, line_y, *tongue_detail)),
     ):
         parts_v.append(tv)

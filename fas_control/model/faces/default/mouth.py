@@ -123,10 +123,10 @@ def _arch(front_z, curve, widths, gap=0.025):
     return cx, cz, normal / np.linalg.norm(normal, axis=1, keepdims=True)
 
 
-def teeth(front_z, line_y, upper: bool, n_lat, n_lon):
-    """One row of teeth (both sides) as rounded boxes: (vertices, triangles, tooth count)."""
-    widths = [t[0] for t in (UPPER_TEETH if upper else LOWER_TEETH)]
-    table = UPPER_TEETH if upper else LOWER_TEETH
+def teeth(front_z, line_y, upper: bool, n_lat, n_lon, per_side=5):
+    """One row of teeth (`per_side` each side of the midline) as rounded boxes: (vertices, triangles, count)."""
+    table = (UPPER_TEETH if upper else LOWER_TEETH)[:per_side]
+    widths = [t[0] for t in table]
     curve = 0.40 if upper else 0.46
     cx, cz, normal = _arch(front_z, curve, widths)
     unit, tri = _uv_solid(n_lat, n_lon)
