@@ -174,8 +174,9 @@ def test_eye_openings_are_boundary_loops_and_the_mouth_opens_into_its_cavity(fac
     on_boundary = set().union(*loops)
     mouth = ("upper_lip_center", "lower_lip_center", "mouth_corner_left", "mouth_corner_right")
     assert not any(lm[n] in on_boundary for n in mouth)
-    cavity = set(face.part_vertices("mouth_inner"))
-    assert all(lm[n] in cavity for n in mouth)  # the cavity starts at the lip edges
+    lips = face.faces[face.parts["lips"]]
+    roll = lips[np.isin(lips, face.part_vertices("mouth_inner")).any(axis=1)]  # lip triangles reaching the cavity
+    assert all(lm[n] in roll for n in mouth)  # from the lip edges the lips roll in and the cavity begins
     assert lm["upper_lip_center"] != lm["lower_lip_center"]
 
 
@@ -188,7 +189,7 @@ def test_teeth_and_tongue_are_closed_and_sit_on_their_side_of_the_mouth_line(res
         part = trimesh.Trimesh(f.vertices, f.faces[f.parts[name]], process=False)
         pieces = part.split(only_watertight=False)
         assert all(p.is_watertight and p.is_winding_consistent and p.volume > 0 for p in pieces), name
-        assert len(pieces) >= (1 if name == "tongue" else 10)
+        assert len(pieces) >= (1 if name == "tongue" else 6)  # ten a row, the six front ones on coarse grids
         y = f.vertices[f.part_vertices(name), 1]
         if name == "teeth_upper":
             assert y.min() > line
@@ -439,3 +440,59 @@ def test_render_at_rest(face, test_output):
     covered = np.abs(image - background).sum(axis=2) > 30
     assert 0.3 < covered.mean() < 0.9
     assert covered[image.shape[0] // 2, image.shape[1] // 2]
+
+
+def test_the_cavity_lies_inside_the_skin(face):
+    """Just behind every cavity vertex (away from the air of the mouth) is flesh: a ray forward from
+    there leaves the closed skin-and-cavity surface an odd number of times, so no wall pokes out."""
+    faces = _skin_faces(face)
+    normals = trimesh.Trimesh(face.vertices, faces, process=False).vertex_normals
+    triangles = face.vertices[faces]
+    cavity = face.part_vertices("mouth_inner")
+    for i in cavity[::2]:
+        point = face.vertices[i] - 0.01 * normals[i] + [1.3e-4, 0.7e-4, 0.0]
+        assert _forward_crossings(triangles, point) % 2 == 1, face.vertices[i]
+
+
+def _crossing_edges(vertices, faces, chunk=400):
+    """Edges that pass through a triangle they do not share a vertex with (a self-intersection)."""
+    edges = np.unique(np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    tri = vertices[faces]
+    t_lo, t_hi = tri.min(axis=1), tri.max(axis=1)
+    found = []
+    for start in range(0, len(edges), chunk):
+        e = edges[start:start + chunk]
+        p, q = vertices[e[:, 0]], vertices[e[:, 1]]
+        lo, hi = np.minimum(p, q), np.maximum(p, q)
+        ei, ti = np.nonzero(np.all((lo[:, None] <= t_hi[None]) & (hi[:, None] >= t_lo[None]), axis=2))
+        keep = ~(faces[ti] == e[ei, 0:1]).any(axis=1) & ~(faces[ti] == e[ei, 1:2]).any(axis=1)
+        ei, ti = ei[keep], ti[keep]
+        a, b, c = tri[ti, 0], tri[ti, 1], tri[ti, 2]
+        d = q[ei] - p[ei]
+        e1, e2 = b - a, c - a
+        h = np.cross(d, e2)
+        det = np.einsum("ij,ij->i", e1, h)
+        ok = np.abs(det) > 1e-12
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        s = p[ei] - a
+        u = inv * np.einsum("ij,ij->i", s, h)
+        qv = np.cross(s, e1)
+        v = inv * np.einsum("ij,ij->i", d, qv)
+        t = inv * np.einsum("ij,ij->i", e2, qv)
+        hit = ok & (u > 1e-9) & (v > 1e-9) & (u + v < 1 - 1e-9) & (t > 1e-9) & (t < 1 - 1e-9)
+        found.extend(start + ei[hit])
+    return edges[np.unique(np.asarray(found, dtype=int))] if found else np.zeros((0, 2), int)
+
+
+@pytest.mark.parametrize("resolution", [1000, 5000])
+def test_no_self_intersection_at_rest(resolution, faces_by_resolution):
+    f = faces_by_resolution[resolution]
+    crossing = _crossing_edges(f.vertices, f.faces)
+    assert len(crossing) == 0, f.vertices[crossing[:5].ravel()]
+
+
+def test_the_crossing_check_finds_a_pierced_triangle():
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.2, 0.2, -1], [0.2, 0.2, 1], [0.3, 0.2, 1]], float)
+    assert len(_crossing_edges(vertices, np.array([[0, 1, 2], [3, 4, 5]]))) == 2  # two edges pierce it
+    apart = vertices + np.array([[0, 0, 0]] * 3 + [[0, 0, 2]] * 3)  # lifted clear of the first triangle
+    assert len(_crossing_edges(apart, np.array([[0, 1, 2], [3, 4, 5]]))) == 0
