@@ -188,20 +188,19 @@ def test_boundary_chain_follows_the_opening():
 
 def test_centre_defaults_to_the_faces_eyeball():
     """Without `centre`, an eyelid turns about the face's eyeball on its side (Face.eyeballs)."""
-    import re
     from pathlib import Path
+    from fas_control.model import Face
     face, _ = load_face("default", resolution=3000)
     text = (Path(__file__).resolve().parents[1] / "configs/rigs/default.toml").read_text()
-    blocks = text.split("[[muscle]]")
-    lid = next(b for b in blocks if 'name = "eyelid_close_left"' in b)
-    centre_line = re.search(r"^centre = .*$", lid, re.M).group(0)
-    with_centre = parse_rig("[[muscle]]" + lid, "lid.toml")
-    without = parse_rig("[[muscle]]" + lid.replace(centre_line, ""), "lid.toml")
-    with pytest.raises(FasError) as info:
-        Deformer(face, without)
-    assert "centre" in str(info.value) and "eyeball" in str(info.value)
-    centre = Deformer(face, with_centre).rig.muscles[0].params["centre"]
-    face.eyeballs = {"left": (centre, 1.2)}
-    a = Deformer(face, without).deform({"eyelid_close_left": 0.7})
-    b = Deformer(face, with_centre).deform({"eyelid_close_left": 0.7})
+    lid = next(b for b in text.split("[[muscle]]") if 'name = "eyelid_close_left"' in b)
+    assert "centre" not in lid
+    centre = face.eyeballs["left"][0]
+    explicit = lid.replace('side = "left"', f'side = "left"\ncentre = [{float(centre[0])!r}, {float(centre[1])!r}, {float(centre[2])!r}]')
+    a = Deformer(face, parse_rig("[[muscle]]" + lid, "lid.toml")).deform({"eyelid_close_left": 0.7})
+    b = Deformer(face, parse_rig("[[muscle]]" + explicit, "lid.toml")).deform({"eyelid_close_left": 0.7})
     np.testing.assert_allclose(a, b, atol=1e-12)
+    assert np.abs(a - face.vertices).max() > 0.1
+    bare = Face(face.name, face.vertices, face.faces, face.landmarks, face.parts)
+    with pytest.raises(FasError) as info:
+        Deformer(bare, parse_rig("[[muscle]]" + lid, "lid.toml"))
+    assert "centre" in str(info.value) and "eyeball" in str(info.value)

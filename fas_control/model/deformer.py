@@ -39,15 +39,20 @@ def part_vertices(face, name: str) -> np.ndarray:
     return np.unique(face.faces[np.asarray(faces, dtype=np.int64)])
 
 
-def skin_faces(face) -> np.ndarray:
-    """Triangles of the skin: all but the mouth cavity, the teeth, the tongue and any eyeball part
-    (so the lips' inner edges and the lid margins are boundary edges of the skin)."""
+def skin_face_index(face) -> np.ndarray:
+    """Indices of the skin's triangles: all but the mouth cavity, the teeth, the tongue and any
+    eyeball part (so the lips' inner edges and the lid margins are boundary edges of the skin)."""
     parts = getattr(face, "parts", {}) or {}
     names = [n for n in parts if n in RIGID_PARTS or n == "mouth_inner" or n.startswith("eyeball")]
     keep = np.ones(len(face.faces), dtype=bool)
     for n in names:
         keep[np.asarray(parts[n], dtype=np.int64)] = False
-    return np.asarray(face.faces)[keep]
+    return np.flatnonzero(keep)
+
+
+def skin_faces(face) -> np.ndarray:
+    """The skin's triangles (M', 3) (skin_face_index)."""
+    return np.asarray(face.faces)[skin_face_index(face)]
 
 
 def rigid_vertices(face) -> np.ndarray:
@@ -149,8 +154,11 @@ class Deformer:
         if j.below != "mouth_opening":
             corners = _level(corners, lm[j.below], j.up)
             middle = _level(middle[None], lm[j.below], j.up)[0]
+        cavity = np.setdiff1d(part_vertices(self.face, "mouth_inner"), self._rigid)
         idx, w = jaw_math.jaw_weights(self.rest, corners, middle, j.up, j.forward, j.margin_length, j.falloff,
-                                      j.roundness)
+                                      j.roundness, cavity)
+        soft = self.face.faces[~np.isin(self.face.faces, self._rigid).all(axis=1)]  # skin and mouth cavity
+        idx, w = jaw_math.bounded(self.rest, soft, idx, w, j.up, j.forward, j.floor, j.back, j.fade)
         bad = [v for v, _ in j.overrides if v >= len(self.rest)]
         if bad:
             raise FasError(f"{self.rig.path}:{j.line}: jaw: overrides: vertex {bad[0]} out of range "

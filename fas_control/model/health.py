@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .deformer import skin_faces
+from .deformer import skin_face_index, skin_faces
 from .eyelid import boundary_chain, boundary_graph
 
 CROSSING_TOL = 1e-3  # of the opening's width: margins that meet may touch within this
@@ -47,7 +47,7 @@ def interior_edges(faces):
 @dataclass
 class Health:
     flipped: int          # triangles whose normal reverses against rest
-    crease: float         # worst growth of the dihedral angle over interior edges (degrees): a new crease
+    crease: float         # worst growth of the dihedral angle over the skin's interior edges (degrees)
     crossings: int        # upper margin vertices below the lower margin (lips and lids)
 
 
@@ -64,7 +64,11 @@ class HealthCheck:
         self.rest_normals, area = _normals(self.rest, self.faces)
         self.keep = self.keep[area[self.keep] > 0]
         pairs = interior_edges(self.faces)
-        pairs = pairs[keep[pairs].all(axis=1) & (area[pairs] > 0).all(axis=1)]
+        # creases are measured on the skin: the mouth cavity, teeth and tongue are seen only
+        # through the opening (their triangles still count for flips)
+        skin_mask = np.zeros(len(self.faces), dtype=bool)
+        skin_mask[skin_face_index(face)] = True
+        pairs = pairs[keep[pairs].all(axis=1) & skin_mask[pairs].all(axis=1) & (area[pairs] > 0).all(axis=1)]
         self.pairs = pairs
         self.rest_dihedral = self._dihedral(self.rest_normals)
         up = np.asarray(up, float) / np.linalg.norm(up)

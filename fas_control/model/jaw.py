@@ -6,6 +6,7 @@ import numpy as np
 from .muscles import hermite, smootherstep
 
 SIDE_FALLOFF = 2.0  # rounded shape: the band is this much wider one half-width beyond the corners
+CAVITY_DEPTH = 0.75  # of the half depth behind the corners: where the cavity's floor moves whole
 CORNER_ROUND = 0.3  # rounded shape: the last 2 x this of the half-width rounds (C1) into the corner
 
 
@@ -27,7 +28,7 @@ def opening_heights(lateral_coords, corners_2d, middle_2d):
     return np.interp(lateral_coords, xs, ys), c0, c1
 
 
-def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness=0.0):
+def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness=0.0, cavity=None):
     """Region and weight rule: (indices of jaw vertices, their weights in [0, 1]).
 
     The opening line runs corner - middle - corner in the front plane (lateral, up), flat beyond
@@ -41,6 +42,11 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
     below it move whole. b = falloff between the corners, growing (C2) to SIDE_FALLOFF x falloff
     one half-width beyond them (a wide band on the jaw's sides, which shades smoothly).
     Both are 0 at the corners and continuous everywhere except across the opening between them.
+    `cavity` (vertex indices of a mouth cavity joined to the lips' inner edges, or None): there
+    the cut at the line becomes a C2 ramp S((line - height) / b_c + 1/2), b_c = half the depth
+    behind the mouth corners (0 at the lips, so the lip edges keep the step), and deeper than the
+    lips the corner rule gives way to 1, so the cavity's floor goes with the jaw whole, its roof
+    stays and the strip between them stretches.
     """
     up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
     forward = np.asarray(forward, dtype=np.float64)
@@ -68,8 +74,66 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
         depth = heights - margin - p2[:, 1]
         weight += roundness * (1.0 - L * (1.0 - smootherstep(depth / band)))
     weight = np.clip(weight, 0.0, 1.0)
-    index = np.flatnonzero(below & (weight > 0))
+    inside = below
+    if cavity is not None and len(cavity):
+        cavity = np.asarray(cavity, dtype=np.int64)
+        depth = np.clip(0.5 * (c2_forward(corners, forward) - np.asarray(points)[cavity] @ forward), 0.0, None)
+        drop = heights[cavity] - margin - p2[cavity, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ramp = np.where(depth > 0, smootherstep(drop / np.where(depth > 0, depth, 1.0) + 0.5), (drop > 0) * 1.0)
+        # deep in the cavity the floor moves whole: the corner rule gives way to 1 (C2 in depth)
+        rule = weight[cavity]
+        weight[cavity] = (rule + (1.0 - rule) * smootherstep(depth / CAVITY_DEPTH)) * ramp
+        inside = below.copy()
+        inside[cavity] = True
+    index = np.flatnonzero(inside & (weight > 0))
     return index, weight[index]
+
+
+def c2_forward(corners, forward):
+    """Mean forward coordinate of the corners."""
+    return float(np.mean(np.asarray(corners, dtype=np.float64) @ forward))
+
+
+def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fade=1.5):
+    """The weights faded out along the skin past the jaw proper (the neck, the back of a whole head).
+
+    The jaw proper is the region's vertices at or above the height of `floor` and at or in front
+    of `back` (either may be None); every other jaw vertex is scaled by S(1 - g / fade), g its
+    shortest path over the mesh edges (`faces`) to the jaw proper, so the chin's motion spreads
+    over `fade` of skin under the chin and down the neck instead of folding there. Vertices
+    whose weight becomes 0 are dropped.
+    """
+    if floor is None and back is None:
+        return index, weight
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+    up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    forward = np.asarray(forward, dtype=np.float64)
+    forward = forward - (forward @ up) * up
+    forward = forward / np.linalg.norm(forward)
+    points = np.asarray(points, dtype=np.float64)
+    p = points[index]
+    proper = np.ones(len(index), dtype=bool)
+    if floor is not None:
+        proper &= p @ up >= np.asarray(floor) @ up
+    if back is not None:
+        proper &= p @ forward >= np.asarray(back) @ forward
+    if proper.all():
+        return index, weight
+    local = np.full(len(points), -1)
+    local[index] = np.arange(len(index))
+    edges = local[np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])]
+    edges = edges[(edges >= 0).all(axis=1)]
+    lengths = np.linalg.norm(p[edges[:, 0]] - p[edges[:, 1]], axis=1)
+    graph = coo_matrix((lengths, (edges[:, 0], edges[:, 1])), shape=(len(index), len(index))).tocsr()
+    if proper.any():
+        dist = dijkstra(graph, directed=False, indices=np.flatnonzero(proper), min_only=True, limit=fade)
+    else:
+        dist = np.full(len(index), np.inf)
+    w = np.asarray(weight, dtype=np.float64) * smootherstep(1.0 - dist / fade)
+    keep = w > 0
+    return index[keep], w[keep]
 
 
 def apply_overrides(index, weight, overrides, n_vertices):

@@ -23,6 +23,7 @@ MOUTH_EDGE_BLEND = 0.5     # of f = 1 - rho: the bulge rises over 1 >= rho >= 0.
 MOUTH_EDGE_SOFT = 0.15     # of f: the in-plane pull's C1 corner at the ellipse, each side
 EYE_EDGE_BLEND = 0.4       # of 1 - rho
 EYE_SOFT_MIN = 0.5         # the step's soft minimum blends where unit D and |y|/2 are within 3:1
+DEPTH_REACH = 1.0          # planar muscles act within this x their size in front of / behind their plane
 SHEET_END_BLEND = 0.15     # of lambda, each side of the attachment (0) and the zone end (delta)
 
 
@@ -97,6 +98,15 @@ def linear(points, head, tail, fall_start, fall_end, zone, a=1.0, variant="smoot
     return factor[:, None] * v
 
 
+def depth_fade(offset, reach, variant):
+    """Planar muscles (sphincters, sheets) act only near their plane (a whole head has a back):
+    1 within `reach` along the normal, then a C2 fade to 0 at 1.5 x reach (paper: a cut there)."""
+    d = np.abs(offset)
+    if variant == "paper":
+        return (d <= 1.5 * reach).astype(np.float64)
+    return 1.0 - smootherstep((d - reach) / (0.5 * reach))
+
+
 def _ellipse_coordinates(points, centre, major_axis, normal):
     """Local in-plane coordinates (x along the major axis, y along the minor) and the frame."""
     n = _unit(normal)
@@ -104,7 +114,7 @@ def _ellipse_coordinates(points, centre, major_axis, normal):
     ex = _unit(ex - (ex @ n) * n)
     ey = np.cross(n, ex)
     rel = np.asarray(points, dtype=np.float64) - np.asarray(centre, dtype=np.float64)
-    return rel @ ex, rel @ ey, ex, ey, n
+    return rel @ ex, rel @ ey, ex, ey, n, rel @ n
 
 
 def sphincter_mouth(points, centre, major_axis, normal, semi_major, semi_minor, bulge,
@@ -116,7 +126,7 @@ def sphincter_mouth(points, centre, major_axis, normal, semi_major, semi_minor, 
     at the ellipse is rounded (C1) and the bulge rises (C2) over 1 >= rho >= 1 - MOUTH_EDGE_BLEND.
     """
     _check_variant(variant)
-    x, y, ex, ey, n = _ellipse_coordinates(points, centre, major_axis, normal)
+    x, y, ex, ey, n, depth = _ellipse_coordinates(points, centre, major_axis, normal)
     lx, ly = float(semi_major), float(semi_minor)
     rho = np.sqrt((x / lx) ** 2 + (y / ly) ** 2)
     f = 1.0 - rho                                   # eq 3
@@ -130,6 +140,8 @@ def sphincter_mouth(points, centre, major_axis, normal, semi_major, semi_minor, 
         soft = max(0.5 * margin, MOUTH_EDGE_SOFT)
         D = soft_ramp(f, soft) * g * smootherstep(d / (ly * (1.0 + margin)))
         z = np.where(f > 0, (1.0 - f * g) / bulge * smootherstep(f / max(margin, MOUTH_EDGE_BLEND)), 0.0)
+    near = depth_fade(depth, DEPTH_REACH * lx, variant)
+    D, z = D * near, z * near
     with np.errstate(invalid="ignore", divide="ignore"):
         pull = np.where(d > 0, -a * unit * D / d, 0.0)   # eq 1: unit vector from P toward c
     return pull[:, None] * (x[:, None] * ex + y[:, None] * ey) + (a * unit * z)[:, None] * n
@@ -153,7 +165,7 @@ def sphincter_eye(points, centre, major_axis, normal, semi_major, semi_minor, bu
     axis (paper: a hard min; smooth: a soft minimum below it, and a C2 taper at the ellipse).
     """
     _check_variant(variant)
-    x, y, ex, ey, n = _ellipse_coordinates(points, centre, major_axis, normal)
+    x, y, ex, ey, n, depth = _ellipse_coordinates(points, centre, major_axis, normal)
     lx, ly = float(semi_major), float(semi_minor)
     rho = np.sqrt((x / lx) ** 2 + (y / ly) ** 2)
     inside = rho < 1.0
@@ -166,6 +178,7 @@ def sphincter_eye(points, centre, major_axis, normal, semi_major, semi_minor, bu
     else:
         step = soft_min(unit * np.clip(D, 0.0, None), ay / EYE_MAX_ACTIVATION, EYE_SOFT_MIN)
         taper = smootherstep((1.0 - rho) / max(margin, EYE_EDGE_BLEND))
+    taper = taper * depth_fade(depth, DEPTH_REACH * lx, variant)
     step = np.where(inside, step * taper, 0.0)
     z = np.where(inside, z * taper, 0.0)
     return (-a * step * np.sign(y))[:, None] * ey + (a * unit * z)[:, None] * n
@@ -220,5 +233,6 @@ def sheet(points, attachment, insertion, length, width, strength=1.0,
             D = np.where(lam > delta - e_far, hermite(lam, delta - e_far, delta + e_far, d1, s1, 0.0, 0.0), D)
         D = D * smootherstep((half - lateral) / (margin * half))
         inside = (lam > -e) & (lam < delta + max(e_far, 0.0)) & (lateral < half)
-    D = np.where(inside, D, 0.0)
+    normal = np.cross(u, across)
+    D = np.where(inside, D * depth_fade(rel @ normal, DEPTH_REACH * half, variant), 0.0)
     return (-a * unit * D)[:, None] * u             # eq 10: toward the attachment line

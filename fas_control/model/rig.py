@@ -34,10 +34,10 @@ _OPTIONAL = {
     "eyelid": {"centre": None, "axis": (1.0, 0.0, 0.0), "forward": (0.0, 0.0, 1.0), "direction": "close",
                "degrees": 10.0, "reach": 1.0},
 }
-POINT_FIELDS = {"head", "tail", "centre", "attachment", "insertion", "pivot"}
+POINT_FIELDS = {"head", "tail", "centre", "attachment", "insertion", "pivot", "floor", "back"}
 VECTOR_FIELDS = {"major_axis", "normal", "axis", "up", "forward"}
 LENGTH_FIELDS = {"fall_start", "fall_end", "length", "width", "semi_major", "semi_minor",
-                 "margin_length", "falloff", "reach"}
+                 "margin_length", "falloff", "reach", "fade"}
 _JAW_FIELDS = {"pivot", "axis", "up", "forward", "degrees_per_unit", "region", "weight", "overrides"}
 _TOP_FIELDS = {"name", "scale", "landmarks", "muscle", "jaw", "linear_from", "description"}
 
@@ -106,8 +106,8 @@ class Rig:
         jaw = None
         if self.jaw is not None:
             jaw = replace(self.jaw, **{k: value(k, getattr(self.jaw, k)) for k in
-                                       ("pivot", "axis", "up", "forward", "margin_length", "falloff"
-                                       )})
+                                       ("pivot", "axis", "up", "forward", "margin_length", "falloff",
+                                        "floor", "back", "fade") if getattr(self.jaw, k) is not None})
         return replace(self, muscles=muscles, jaw=jaw, landmarks=landmarks,
                        scale=self.scale * scale if not self.aligned else self.scale,
                        unit=(self.unit * scale) if unit is None else unit,
@@ -410,13 +410,19 @@ def _jaw(raw, lines: _Lines, check: _Checker):
     region = raw.get("region", {})
     weight = raw.get("weight", {})
     below, margin, corners, middle, falloff = "mouth_opening", 0.0, None, None, None
-    if not isinstance(region, dict) or set(region) - {"below", "margin"}:
-        check.error(at("region"), "jaw: region", "must be { below = \"mouth_opening\" | LANDMARK, margin = NUMBER }")
+    floor = back = None
+    fade = 1.5
+    if not isinstance(region, dict) or set(region) - {"below", "margin", "floor", "back", "fade"}:
+        check.error(at("region"), "jaw: region", "must be { below = \"mouth_opening\" | LANDMARK, margin = NUMBER, "
+                    "floor = POINT, back = POINT, fade = NUMBER }")
     else:
         below = region.get("below", "mouth_opening")
         if not isinstance(below, str):
             check.error(at("region"), "jaw: region.below", "must be \"mouth_opening\" or a landmark name")
         margin = check.number(region.get("margin", 0.0), at("region"), "jaw: region.margin", low=0)
+        floor = check.point(region["floor"], at("region"), "jaw: region.floor") if "floor" in region else None
+        back = check.point(region["back"], at("region"), "jaw: region.back") if "back" in region else None
+        fade = check.number(region.get("fade", 1.5), at("region"), "jaw: region.fade", low=0, low_open=True)
     roundness = 0.0
     if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle", "roundness"}:
         check.error(at("weight"), "jaw: weight", "must be { corners = [NAME, NAME], falloff = NUMBER, "
@@ -446,7 +452,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
     if len(check.errors) > n_errors:
         return None
     return Jaw(pivot, vectors["axis"], vectors["up"], vectors["forward"], dpu, below, margin,
-               tuple(corners), tuple(middle), falloff, overrides, start, roundness or 0.0)
+               tuple(corners), tuple(middle), falloff, overrides, start, roundness or 0.0, floor, back, fade)
 
 
 def parse_rig(text: str, path: str = "<rig>") -> Rig:

@@ -46,3 +46,6 @@ class Jaw:
     overrides: list[tuple[int, float]]
     line: int = 0
     roundness: float = 0.0  # weight rule: 0 the paper's rays (a V), 1 a parabolic lower lip (jaw.py)
+    floor: object = None    # region.floor: below this point's height the weight fades out (the neck)
+    back: object = None     # region.back: behind this point the weight fades out (the back of the head)
+    fade: float = 1.5       # region.fade: the length of both fades
