@@ -911,3 +911,19 @@ def test_closed_heads_cull_back_faces_open_masks_do_not(face):
     middle = (slice(SIZE // 2 - 5, SIZE // 2 + 5),) * 2
     assert np.abs(seen[middle].astype(int) - bare[middle]).mean() > 10  # the back face is drawn
     assert np.abs(culled[middle].astype(int) - bare[middle]).mean() < 3  # culled: the face behind it shows
+
+
+def test_zooming_in_keeps_the_face_in_the_picture(default_face):
+    """Zoomed in, the view's centre moves from the head's toward the face's: from three-quarter the
+    face (eyes to chin) stays inside the picture instead of sliding off toward the nose side."""
+    from fas_control.render.scene import layout_face
+
+    size = 200
+    for view in ("front", "three-quarter"):
+        layout = layout_face(default_face, size, size, view=view, zoom=2.0)
+        for name in ("eye_outer_corner_left", "eye_outer_corner_right", "chin", "nose_tip", "mouth_corner_left"):
+            row, col = project(layout, default_face.landmark_position(name), size)
+            assert 0 <= row < size and 0 <= col < size, (view, name)
+        plain = layout_face(default_face, size, size, view=view, zoom=2.0)
+        plain_pose = layout_face(default_face, size, size, view=view, zoom=1.0).camera_pose
+        assert not np.allclose(plain.camera_pose[:3, 3], plain_pose[:3, 3])  # the camera did move over

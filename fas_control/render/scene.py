@@ -279,8 +279,10 @@ def layout_face(face, width: int, height: int, view: str = "front", zoom: float 
     camera_pose, z_near, z_far = frame_camera(head_points(face), width / height, yaw=yaw)
     if zoom > 1 and _has(face, "chin", "eye_center_left", "eye_center_right"):
         # zooming in moves the view's centre from the head's toward the face's (eyes to chin)
-        face_y = (_point(face, "eye_center_left")[1] + _point(face, "eye_center_right")[1]) / 4 + _point(face, "chin")[1] / 2
-        camera_pose[1, 3] += (face_y - camera_pose[1, 3]) * (1.0 - 1.0 / zoom)
+        middle = (_point(face, "eye_center_left") + _point(face, "eye_center_right")) / 4 + _point(face, "chin") / 2
+        offset = middle - camera_pose[:3, 3]
+        right, up = camera_pose[:3, 0], camera_pose[:3, 1]
+        camera_pose[:3, 3] += (right * (right @ offset) + up * (up @ offset)) * (1.0 - 1.0 / zoom)
     rotation = yaw_rotation(yaw)
     target = camera_pose[:3, 3] - camera_pose[:3, 2]
     light_poses = [look_along(rotation @ np.asarray(direction), target) for direction, _, _ in LIGHTS]
