@@ -278,11 +278,12 @@ def layout_face(face, width: int, height: int, view: str = "front", zoom: float 
     yaw, zoom = view_yaw(view), check_zoom(zoom)
     camera_pose, z_near, z_far = frame_camera(head_points(face), width / height, yaw=yaw)
     if zoom > 1 and _has(face, "chin", "eye_center_left", "eye_center_right"):
-        # zooming in moves the view's centre from the head's toward the face's (eyes to chin)
+        # zooming in moves the view's centre from the head's toward the face's (eyes to chin),
+        # all the way at zoom 2
         middle = (_point(face, "eye_center_left") + _point(face, "eye_center_right")) / 4 + _point(face, "chin") / 2
         offset = middle - camera_pose[:3, 3]
         right, up = camera_pose[:3, 0], camera_pose[:3, 1]
-        camera_pose[:3, 3] += (right * (right @ offset) + up * (up @ offset)) * (1.0 - 1.0 / zoom)
+        camera_pose[:3, 3] += (right * (right @ offset) + up * (up @ offset)) * min(1.0, 2.0 * (1.0 - 1.0 / zoom))
     rotation = yaw_rotation(yaw)
     target = camera_pose[:3, 3] - camera_pose[:3, 2]
     light_poses = [look_along(rotation @ np.asarray(direction), target) for direction, _, _ in LIGHTS]
