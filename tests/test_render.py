@@ -927,3 +927,19 @@ def test_zooming_in_keeps_the_face_in_the_picture(default_face):
         plain = layout_face(default_face, size, size, view=view, zoom=2.0)
         plain_pose = layout_face(default_face, size, size, view=view, zoom=1.0).camera_pose
         assert not np.allclose(plain.camera_pose[:3, 3], plain_pose[:3, 3])  # the camera did move over
+
+
+def test_skin_tone_flushes_the_cheeks(default_face):
+    from fas_control.render.scene import SKIN_COLOR, skin_colors, skin_tone
+
+    tone = skin_tone(default_face)
+    rgb = skin_colors(default_face)[:, :3] * SKIN_COLOR
+
+    def redness(name):
+        index = default_face.landmarks[name]
+        return rgb[index, 0] / rgb[index, 1]
+
+    assert redness("cheek_left") > redness("forehead_center") + 0.1
+    assert redness("cheek_right") > redness("forehead_center") + 0.1
+    np.testing.assert_allclose(tone[default_face.landmarks["forehead_center"]], 1.0, atol=0.02)
+    assert skin_tone(synthetic_face()) is not None and skin_tone(Face("bare", np.eye(3), [[0, 1, 2]], {})) is None

@@ -25,7 +25,7 @@ SCLERA_COLOR = (0.80, 0.77, 0.72)
 IRIS_COLOR = (0.28, 0.18, 0.10)
 PUPIL_COLOR = (0.02, 0.02, 0.02)
 MOUTH_COLOR = (0.16, 0.045, 0.05)
-LIP_COLOR = (0.42, 0.12, 0.11)
+LIP_COLOR = (0.40, 0.10, 0.10)
 LIP_SMOOTHING = 2  # rounds of neighbour averaging that soften the edge of the lip tint
 SOCKET_COLOR = (0.30, 0.13, 0.12)
 AMBIENT = (0.07, 0.065, 0.065)
@@ -54,7 +54,14 @@ PART_MATERIALS = {
     "mouth_inner": ((0.24, 0.055, 0.055), (0.45, 0.70, 0.6, 0.30)),
     "nostril": ((0.10, 0.035, 0.03), (0.70, 0.40, 0.6, 0.35)),
 }
-SOFT_EDGED = ("lips", "brow", "hair", "nostril")  # parts whose edge on the skin is blended, not cut
+SOFT_EDGED = ("lips", "brow", "hair", "nostril")
+# Skin tone zones: (landmarks, radius in eye widths, RGB multiplier at the centre)
+SKIN_ZONES = (
+    (("cheek_left", "cheek_right"), 0.9, (1.04, 0.91, 0.89)),  # flushed cheeks
+    (("nose_tip",), 0.5, (1.02, 0.94, 0.93)),
+    (("chin",), 0.9, (0.94, 0.95, 0.98)),  # a faint beard shadow
+    (("mouth_corner_left", "mouth_corner_right"), 0.6, (0.95, 0.95, 0.98)),
+)  # parts whose edge on the skin is blended, not cut
 EYEBALL_MATERIAL = (0.12, 1.20, 0.25, 1.0)  # wet: a small, sharp highlight (static: lit per pixel)
 DARK_MATERIAL = (0.9, 0.3, 0.0, 0.6)  # socket and mouth bag
 
@@ -347,13 +354,33 @@ def _blend(weights, skin_value, part_values) -> np.ndarray:
     return skin * np.asarray(skin_value) + stack @ np.asarray(part_values)
 
 
-def skin_colors(face) -> np.ndarray | None:
-    """Per-vertex RGBA multipliers of the skin colour from face.parts (lips, brows, lashes, hair,
-    teeth, tongue, mouth cavity: PART_MATERIALS), or None when the face names none of them."""
-    weights = _part_weights(face)
-    if not weights:
+def skin_tone(face) -> np.ndarray | None:
+    """(N, 3) multipliers of SKIN_COLOR: flushed cheeks and nose, a faint beard shadow
+    (SKIN_ZONES, Gaussian falloff in eye widths), or None without the landmarks."""
+    corners = ("eye_inner_corner_left", "eye_outer_corner_left")
+    if not _has(face, *corners) or not any(_has(face, *names) for names, _, _ in SKIN_ZONES):
         return None
-    rgb = _blend(weights, SKIN_COLOR, [PART_MATERIALS[key][0] for key, _ in weights]) / np.asarray(SKIN_COLOR)
+    width = np.linalg.norm(_point(face, corners[1]) - _point(face, corners[0]))
+    tone = np.ones((len(face.vertices), 3))
+    for names, radius, tint in SKIN_ZONES:
+        for name in names:
+            if name in face.landmarks:
+                weight = np.exp(-np.sum((face.vertices - _point(face, name)) ** 2, axis=1) / (2 * (radius * width) ** 2))
+                tone *= 1.0 + weight[:, None] * (np.asarray(tint) - 1.0)
+    return tone
+
+
+def skin_colors(face) -> np.ndarray | None:
+    """Per-vertex RGBA multipliers of the skin colour: its tone (skin_tone) and face.parts (lips,
+    brows, lashes, hair, teeth, tongue, mouth cavity: PART_MATERIALS); None when neither applies."""
+    weights, tone = _part_weights(face), skin_tone(face)
+    if not weights and tone is None:
+        return None
+    skin = np.asarray(SKIN_COLOR) * (1.0 if tone is None else tone)
+    if weights:
+        rgb = _blend(weights, skin, [PART_MATERIALS[key][0] for key, _ in weights]) / np.asarray(SKIN_COLOR)
+    else:
+        rgb = skin / np.asarray(SKIN_COLOR)
     return np.hstack([rgb, np.ones((len(rgb), 1))])
 
 
