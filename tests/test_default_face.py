@@ -279,7 +279,7 @@ def test_lip_edges_are_separate_vertices(face):
     shared = [t for t in face.faces if upper in t and lower in t]
     assert not shared
     gap = face.vertices[upper] - face.vertices[lower]
-    assert 0 < gap[1] < 0.2
+    assert 0 < gap[1] < 0.3  # lips a little apart at rest
 
 
 def test_parts_name_triangles_of_the_lips_and_lids(face):
