@@ -186,21 +186,27 @@ def test_boundary_chain_follows_the_opening():
     assert lm["upper_lid_left"] in chain and lm["lower_lid_left"] not in chain
 
 
-def test_centre_defaults_to_the_faces_eyeball():
-    """Without `centre`, an eyelid turns about the face's eyeball on its side (Face.eyeballs)."""
+def test_the_faces_eyeball_comes_first_then_the_rigs_centre():
+    """An eyelid turns about the face's eyeball on its side (Face.eyeballs); the rig's `centre`
+    serves faces without one; with neither, one clear error."""
+    import re
     from pathlib import Path
     from fas_control.model import Face
     face, _ = load_face("default", resolution=3000)
     text = (Path(__file__).resolve().parents[1] / "configs/rigs/default.toml").read_text()
-    lid = next(b for b in text.split("[[muscle]]") if 'name = "eyelid_close_left"' in b)
-    assert "centre" not in lid
+    lid = "[[muscle]]" + next(b for b in text.split("[[muscle]]") if 'name = "eyelid_close_left"' in b)
     centre = face.eyeballs["left"][0]
-    explicit = lid.replace('side = "left"', f'side = "left"\ncentre = [{float(centre[0])!r}, {float(centre[1])!r}, {float(centre[2])!r}]')
-    a = Deformer(face, parse_rig("[[muscle]]" + lid, "lid.toml")).deform({"eyelid_close_left": 0.7})
-    b = Deformer(face, parse_rig("[[muscle]]" + explicit, "lid.toml")).deform({"eyelid_close_left": 0.7})
-    np.testing.assert_allclose(a, b, atol=1e-12)
-    assert np.abs(a - face.vertices).max() > 0.1
+    exact = re.sub(r"^centre = .*$", f"centre = [{float(centre[0])!r}, {float(centre[1])!r}, {float(centre[2])!r}]",
+                   lid, flags=re.M)
+    odd = re.sub(r"^centre = .*$", "centre = [0.0, 40.0, 0.0]", lid, flags=re.M)
+    none = re.sub(r"^centre = .*\n", "", lid, flags=re.M)
+    acts = {"eyelid_close_left": 0.7}
     bare = Face(face.name, face.vertices, face.faces, face.landmarks, face.parts)
+    ref = Deformer(bare, parse_rig(exact, "lid.toml")).deform(acts)
+    assert np.abs(ref - face.vertices).max() > 0.1
+    for rig_text in (odd, none, lid):   # the face's eyeball wins over any rig centre
+        np.testing.assert_allclose(Deformer(face, parse_rig(rig_text, "lid.toml")).deform(acts), ref, atol=1e-12)
+    np.testing.assert_allclose(Deformer(bare, parse_rig(lid, "lid.toml")).deform(acts), ref, atol=1e-3)
     with pytest.raises(FasError) as info:
-        Deformer(bare, parse_rig("[[muscle]]" + lid, "lid.toml"))
+        Deformer(bare, parse_rig(none, "lid.toml"))
     assert "centre" in str(info.value) and "eyeball" in str(info.value)

@@ -178,12 +178,12 @@ class Deformer:
         for i, m in enumerate(self.rig.muscles):
             if m.type in _TURNED:
                 params = dict(m.params)
-                if "centre" not in params:  # default: the face's own eyeball on the muscle's side
-                    ball = getattr(self.face, "eyeballs", {}).get(m.side)
-                    if ball is None:
-                        raise FasError(f"{self.rig.path}:{m.line}: muscle '{m.name}': centre: missing, and "
-                                       f"face '{self.face.name}' has no {m.side} eyeball to use instead")
+                ball = (getattr(self.face, "eyeballs", None) or {}).get(m.side)
+                if ball is not None:  # the face's own eyeball on the muscle's side comes first
                     params["centre"] = np.asarray(ball[0], dtype=np.float64)
+                elif "centre" not in params:
+                    raise FasError(f"{self.rig.path}:{m.line}: muscle '{m.name}': centre: missing, and "
+                                   f"face '{self.face.name}' has no {m.side} eyeball to use instead")
                 try:
                     field = lid_math.build_eyelid(m.name, params, self.rest, faces,
                                                   self.face.landmarks, self._rigid, self._jaw_index)
