@@ -7,8 +7,7 @@ import re
 from ..errors import FasError
 from ..facs.faces import face_kind, library_path_for, load_deformer
 from ..facs.library import AUEntry, check_au_number, load_library
-
-SHEET_ZOOM = 1.4  # the sheet is for reading faces: brows to chin fill the cell
+from ..facs.sheet import SHEET_ZOOM
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -36,10 +36,11 @@ def save_image(image, path) -> Path:
 
 
 SHEET_CELL = 360  # pixels per face: wrinkles, lids and lip shapes readable at 100 %
+SHEET_ZOOM = 1.4  # the sheet is for reading faces: brows to chin fill the cell
 
 
 def write_au_sheet(face_spec: str, library_path, out_path, size: int | None = None, resolution: int | None = None,
-                   keys: list[str] | None = None, view: str = "front", zoom: float = 1.0) -> Path:
+                   keys: list[str] | None = None, view: str = "front", zoom: float = SHEET_ZOOM) -> Path:
     """Render every AU of the library on the face (`size` px cells, default SHEET_CELL; camera
     `view` and `zoom` as Renderer) and write the labelled sheet to `out_path`."""
     from ..render import Renderer, contact_sheet
