@@ -943,3 +943,14 @@ def test_skin_tone_flushes_the_cheeks(default_face):
     assert redness("cheek_right") > redness("forehead_center") + 0.1
     np.testing.assert_allclose(tone[default_face.landmarks["forehead_center"]], 1.0, atol=0.02)
     assert skin_tone(synthetic_face()) is not None and skin_tone(Face("bare", np.eye(3), [[0, 1, 2]], {})) is None
+
+
+def test_hair_has_streaks_not_a_flat_colour(default_face):
+    from fas_control.render.scene import HAIR_STREAKS, SKIN_COLOR, hair_streaks, skin_colors
+
+    streaks = hair_streaks(default_face)[:, 0]
+    assert streaks.min() >= 1 - HAIR_STREAKS - 1e-9 and streaks.max() <= 1 + HAIR_STREAKS + 1e-9
+    hair = np.setdiff1d(np.unique(default_face.faces[default_face.parts["hair"]]),
+                        np.unique(np.delete(default_face.faces, default_face.parts["hair"], axis=0)))
+    lum = (skin_colors(default_face)[hair, :3] * SKIN_COLOR).sum(axis=1)
+    assert lum.std() / lum.mean() > 0.05  # streaks of lighter and darker hair

@@ -55,6 +55,7 @@ PART_MATERIALS = {
     "nostril": ((0.10, 0.035, 0.03), (0.70, 0.40, 0.6, 0.35)),
 }
 SOFT_EDGED = ("lips", "brow", "hair", "nostril")
+HAIR_STREAKS = 0.22  # brightness swing of the hair's streaks
 # Skin tone zones: (landmarks, radius in eye widths, RGB multiplier at the centre)
 SKIN_ZONES = (
     (("cheek_left", "cheek_right"), 0.9, (1.04, 0.91, 0.89)),  # flushed cheeks
@@ -370,6 +371,27 @@ def skin_tone(face) -> np.ndarray | None:
     return tone
 
 
+def hair_streaks(face) -> np.ndarray:
+    """(N, 1) brightness of the hair colour: streaks running back from the hairline (a few
+    incommensurate waves round the head's vertical axis), so the cap reads as combed hair."""
+    center = face.vertices.mean(axis=0)
+    around = np.arctan2(face.vertices[:, 0] - center[0], face.vertices[:, 2] - center[2])
+    up = (face.vertices[:, 1] - center[1]) / max(np.ptp(face.vertices[:, 1]), 1e-9)
+    wave = (np.sin(37.0 * around + 3.0 * up) + 0.6 * np.sin(91.0 * around - 5.0 * up + 1.3)
+            + 0.4 * np.sin(173.0 * around + 0.7))
+    return (1.0 + HAIR_STREAKS * wave / 2.0)[:, None]
+
+
+def _blend_each(weights, skin_value, part_values) -> np.ndarray:
+    """_blend with per-vertex part values: each of `part_values` is (3,) or (N, 3)."""
+    stack = np.stack([w for _, w in weights], axis=1)
+    stack = stack / np.maximum(stack.sum(axis=1, keepdims=True), 1.0)
+    out = (1.0 - stack.sum(axis=1, keepdims=True)) * np.asarray(skin_value)
+    for k, value in enumerate(part_values):
+        out = out + stack[:, k:k + 1] * np.asarray(value)
+    return out
+
+
 def skin_colors(face) -> np.ndarray | None:
     """Per-vertex RGBA multipliers of the skin colour: its tone (skin_tone) and face.parts (lips,
     brows, lashes, hair, teeth, tongue, mouth cavity: PART_MATERIALS); None when neither applies."""
@@ -378,7 +400,9 @@ def skin_colors(face) -> np.ndarray | None:
         return None
     skin = np.asarray(SKIN_COLOR) * (1.0 if tone is None else tone)
     if weights:
-        rgb = _blend(weights, skin, [PART_MATERIALS[key][0] for key, _ in weights]) / np.asarray(SKIN_COLOR)
+        colors = [PART_MATERIALS[key][0] * (hair_streaks(face) if key == "hair" else np.ones((1, 1)))
+                  for key, _ in weights]
+        rgb = _blend_each(weights, skin, colors) / np.asarray(SKIN_COLOR)
     else:
         rgb = skin / np.asarray(SKIN_COLOR)
     return np.hstack([rgb, np.ones((len(rgb), 1))])
