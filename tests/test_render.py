@@ -954,3 +954,22 @@ def test_hair_has_streaks_not_a_flat_colour(default_face):
                         np.unique(np.delete(default_face.faces, default_face.parts["hair"], axis=0)))
     lum = (skin_colors(default_face)[hair, :3] * SKIN_COLOR).sum(axis=1)
     assert lum.std() / lum.mean() > 0.05  # streaks of lighter and darker hair
+
+
+@pytest.mark.parametrize("view", ["three-quarter", "profile"])
+def test_parts_of_an_open_mask_stay_inside_its_outline_from_the_side(waters_dir, view):
+    """From the side, the eyeballs and the mouth bag behind an open mask would stand out past its
+    edge; they are kept inside the mask's outline (openings filled)."""
+    from scipy.ndimage import binary_dilation, binary_fill_holes
+
+    from fas_control.model import load_face
+    from fas_control.render import Renderer
+
+    face, _rig = load_face(f"waters:{waters_dir}")
+    size = 384
+    for zoom in (1.0, 3.0):
+        with Renderer(face, size, size, view=view, zoom=zoom, parts=False) as bare, \
+                Renderer(face, size, size, view=view, zoom=zoom) as full:
+            outline = binary_dilation(binary_fill_holes(background_mask(bare.render())), iterations=2)
+            covered = background_mask(full.render())
+        assert not (covered & ~outline).any(), (view, zoom, int((covered & ~outline).sum()))

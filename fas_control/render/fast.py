@@ -18,6 +18,8 @@ import ctypes
 import numpy as np
 
 LIGHTING = ("vertex", "pixel")
+Y_FOV_OUTLINE = np.radians(24.0)  # scene.Y_FOV: the camera's field of view at zoom 1
+WIDENED = 1.6  # the outline's field of view (tangent) over the camera's at zoom 1
 
 SHADINGS = ("skin", "pbr")
 
@@ -134,15 +136,25 @@ in vec3 frag_position;
 in vec3 frag_normal;
 in vec4 frag_multiplier;
 in vec4 frag_material;
-void main() { frag_color = vec4(shade(frag_position, frag_normal, frag_multiplier, frag_material), 1.0); }
+#ifdef SILHOUETTE
+uniform sampler2D silhouette;  // 1 inside the rest skin's outline (openings filled), else 0
+#endif
+void main()
+{
+#ifdef SILHOUETTE
+    if (texelFetch(silhouette, ivec2(gl_FragCoord.xy), 0).r < 0.5) discard;
+#endif
+    frag_color = vec4(shade(frag_position, frag_normal, frag_multiplier, frag_material), 1.0);
+}
 #endif
 """
 
 
 def shader_sources(lighting: str, n_lights: int, shading: str = "skin",
-                   depth_push: bool = False) -> tuple[str, str]:
+                   depth_push: bool = False, silhouette: bool = False) -> tuple[str, str]:
     """(vertex, fragment) GLSL 330 sources; the BRDF goes into the stage that lights; `depth_push`
-    adds the uniform that draws a mesh further back in depth than it is."""
+    adds the uniform that draws a mesh further back in depth than it is; `silhouette` (pixel
+    lighting) drops the fragments outside a mask texture."""
     if lighting not in LIGHTING:
         raise ValueError(f"lighting must be one of {', '.join(LIGHTING)}, not {lighting!r}")
     if shading not in SHADINGS:
@@ -152,6 +164,8 @@ def shader_sources(lighting: str, n_lights: int, shading: str = "skin",
         head += "#define SKIN_SHADING 1\n"
     if depth_push:
         head += "#define DEPTH_PUSH 1\n"
+    if silhouette:
+        head += "#define SILHOUETTE 1\n"
     if lighting == "vertex":
         head += "#define PER_VERTEX 1\n"
         return head + _SHADE + VERTEX_SHADER, head + FRAGMENT_SHADER
@@ -269,6 +283,9 @@ class FaceDraw:
         pv = (flip @ projection @ np.linalg.inv(scene.get_pose(camera))).astype(np.float32)
         push = float(getattr(face_scene.layout, "parts_depth_push", 0.0))
         self.parts_depth_tested = push > 0
+        # parts behind an open mask are kept inside its outline: from the side, the eyeballs and the
+        # mouth bag would stand out past the mask's edge
+        clip = not self.parts_depth_tested and len(scene.mesh_nodes) > 1
         materials = getattr(face_scene, "materials", {}) or {}
         skin_node = next(node for node in scene.mesh_nodes if node.mesh.name == "skin")
         others = [node for node in scene.mesh_nodes if node is not skin_node]
@@ -284,7 +301,7 @@ class FaceDraw:
                 # meshes are drawn once, so they can afford per-pixel lighting
                 vertex_source, fragment_source = shader_sources(
                     self.lighting if dynamic else "pixel", len(lights), self.shading,
-                    depth_push=not dynamic and push > 0)
+                    depth_push=not dynamic and push > 0, silhouette=not dynamic and clip)
                 program = shaders.compileProgram(shaders.compileShader(vertex_source, GL.GL_VERTEX_SHADER),
                                                  shaders.compileShader(fragment_source, GL.GL_FRAGMENT_SHADER),
                                                  validate=False)
@@ -307,6 +324,8 @@ class FaceDraw:
                     GL.glUniform3f(uniform(f"light_radiance[{i}]"), *radiance)
                 if not lights:
                     GL.glUniform3f(uniform("light_radiance[0]"), 0.0, 0.0, 0.0)
+                if not dynamic and clip:
+                    GL.glUniform1i(uniform("silhouette"), 0)
                 if not dynamic and push > 0:
                     GL.glUniform1f(uniform("depth_push"), push)
                     GL.glUniform3f(uniform("push_origin"), *scene.get_pose(camera)[:3, 3])
@@ -332,6 +351,7 @@ class FaceDraw:
             # behind the skin (the frame clears the depth: the skin wins every depth test), or
             # (parts_depth_tested: a closed head, whose back would hide them) the blit copies their
             # depth too, pushed back by depth_push, and the skin is depth-tested against them.
+            texture = self._silhouette_texture(GL, scene, camera, flip, pv) if clip else None
             self._backdrop_fb = self._framebuffer(GL, self.samples, depth=True)
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._backdrop_fb)
             GL.glViewport(0, 0, self.width, self.height)
@@ -339,10 +359,75 @@ class FaceDraw:
             for mesh in static:
                 self._draw_mesh(GL, mesh)
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+            if texture is not None:
+                GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
+                GL.glDeleteTextures(1, [texture])
             for mesh in static:
                 mesh.delete(GL)
                 GL.glDeleteProgram(mesh.program)
             self._meshes, self.programs = [self.skin], [self.skin.program]
+
+    def _silhouette_texture(self, GL, scene, camera, flip, pv):
+        """Bound R8 texture, 1 inside the rest skin's outline in this view (openings filled, 1 px
+        more), 0 outside. The outline is drawn once through a field of view WIDENED times wider
+        than the camera's (so the whole head is in it even zoomed in, and an opening never touches
+        the border), up to 4 times finer, then sampled at the camera's pixels."""
+        from scipy.ndimage import binary_dilation, binary_fill_holes
+
+        lens = camera.camera
+        narrow = float(lens.yfov)
+        wide = float(2.0 * np.arctan(np.tan(Y_FOV_OUTLINE / 2) * WIDENED))
+        lens.yfov = wide
+        try:
+            projection = lens.get_projection_matrix(width=self.width, height=self.height)
+        finally:
+            lens.yfov = narrow
+        wide_pv = (flip @ projection @ np.linalg.inv(scene.get_pose(camera))).astype(np.float32)
+        scale = np.tan(narrow / 2) / np.tan(wide / 2)  # camera pixel -> outline pixel, about the centre
+        # the outline drawn this many times finer (at most 2048 px a side)
+        fine = int(np.clip(np.ceil(1.0 / scale), 1, max(1, min(4, 2048 // max(self.width, self.height)))))
+        height, width = self.height * fine, self.width * fine
+        scratch = GL.glGenFramebuffers(1)
+        buffers = GL.glGenRenderbuffers(2)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, scratch)
+        for buffer, (fmt, point) in zip(buffers, [(GL.GL_RGBA8, GL.GL_COLOR_ATTACHMENT0),
+                                                  (GL.GL_DEPTH_COMPONENT24, GL.GL_DEPTH_ATTACHMENT)]):
+            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, buffer)
+            GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, fmt, width, height)
+            GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, point, GL.GL_RENDERBUFFER, buffer)
+        GL.glViewport(0, 0, width, height)
+        GL.glClearColor(0.0, 0.0, 0.0, 0.0)
+        GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+        location = GL.glGetUniformLocation(self.skin.program, "PV")
+        GL.glUseProgram(self.skin.program)
+        GL.glUniformMatrix4fv(location, 1, GL.GL_TRUE, wide_pv)
+        self._draw_mesh(GL, self.skin)
+        GL.glUseProgram(self.skin.program)
+        GL.glUniformMatrix4fv(location, 1, GL.GL_TRUE, pv)
+        GL.glUseProgram(0)
+        alpha = np.empty((height, width, 4), np.uint8)
+        GL.glReadPixels(0, 0, width, height, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE, alpha)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+        GL.glDeleteFramebuffers(1, [scratch])
+        GL.glDeleteRenderbuffers(2, buffers)
+        outline = binary_fill_holes(alpha[:, :, 3] > 0)
+        rows = np.floor(((np.arange(self.height) + 0.5 - self.height / 2) * scale + self.height / 2) * fine).astype(int)
+        cols = np.floor(((np.arange(self.width) + 0.5 - self.width / 2) * scale + self.width / 2) * fine).astype(int)
+        inside_r, inside_c = (rows >= 0) & (rows < height), (cols >= 0) & (cols < width)
+        mask = np.zeros((self.height, self.width), bool)
+        mask[np.ix_(inside_r, inside_c)] = outline[np.ix_(rows[inside_r], cols[inside_c])]
+        mask = np.ascontiguousarray(binary_dilation(mask, iterations=1), dtype=np.uint8) * 255
+        texture = GL.glGenTextures(1)
+        GL.glActiveTexture(GL.GL_TEXTURE0)
+        GL.glBindTexture(GL.GL_TEXTURE_2D, texture)
+        GL.glPixelStorei(GL.GL_UNPACK_ALIGNMENT, 1)
+        GL.glTexImage2D(GL.GL_TEXTURE_2D, 0, GL.GL_R8, self.width, self.height, 0, GL.GL_RED,
+                        GL.GL_UNSIGNED_BYTE, mask)
+        GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_NEAREST)
+        GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MAG_FILTER, GL.GL_NEAREST)
+        background = scene.bg_color
+        GL.glClearColor(float(background[0]), float(background[1]), float(background[2]), 1.0)
+        return texture
 
     def _framebuffer(self, GL, samples: int, depth: bool):
         """A new framebuffer with an RGBA8 (and a 24-bit depth) renderbuffer, width x height."""
