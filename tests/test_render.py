@@ -943,3 +943,33 @@ def test_skin_tone_flushes_the_cheeks(default_face):
     assert redness("cheek_right") > redness("forehead_center") + 0.1
     np.testing.assert_allclose(tone[default_face.landmarks["forehead_center"]], 1.0, atol=0.02)
     assert skin_tone(synthetic_face()) is not None and skin_tone(Face("bare", np.eye(3), [[0, 1, 2]], {})) is None
+
+
+def test_hair_has_streaks_not_a_flat_colour(default_face):
+    from fas_control.render.scene import HAIR_STREAKS, SKIN_COLOR, hair_streaks, skin_colors
+
+    streaks = hair_streaks(default_face)[:, 0]
+    assert streaks.min() >= 1 - HAIR_STREAKS - 1e-9 and streaks.max() <= 1 + HAIR_STREAKS + 1e-9
+    hair = np.setdiff1d(np.unique(default_face.faces[default_face.parts["hair"]]),
+                        np.unique(np.delete(default_face.faces, default_face.parts["hair"], axis=0)))
+    lum = (skin_colors(default_face)[hair, :3] * SKIN_COLOR).sum(axis=1)
+    assert lum.std() / lum.mean() > 0.05  # streaks of lighter and darker hair
+
+
+@pytest.mark.parametrize("view", ["three-quarter", "profile"])
+def test_parts_of_an_open_mask_stay_inside_its_outline_from_the_side(waters_dir, view):
+    """From the side, the eyeballs and the mouth bag behind an open mask would stand out past its
+    edge; they are kept inside the mask's outline (openings filled)."""
+    from scipy.ndimage import binary_dilation, binary_fill_holes
+
+    from fas_control.model import load_face
+    from fas_control.render import Renderer
+
+    face, _rig = load_face(f"waters:{waters_dir}")
+    size = 384
+    for zoom in (1.0, 3.0):
+        with Renderer(face, size, size, view=view, zoom=zoom, parts=False) as bare, \
+                Renderer(face, size, size, view=view, zoom=zoom) as full:
+            outline = binary_dilation(binary_fill_holes(background_mask(bare.render())), iterations=2)
+            covered = background_mask(full.render())
+        assert not (covered & ~outline).any(), (view, zoom, int((covered & ~outline).sum()))
