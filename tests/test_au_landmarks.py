@@ -227,3 +227,45 @@ def test_default_au1_au2_use_the_frontalis_sheets(default_posed, number):
 
 def test_default_library_has_every_au_the_presets_need(default_posed):
     assert set(PRESET_AUS) - {5} <= set(default_posed.library.aus)
+
+
+def _preset(posed, name):
+    """Landmark displacements (eye-distance units) of an emotion preset at full amount."""
+    emotions = load_emotions(REPO / "configs" / "emotions.toml", posed.library)
+    resolver = Resolver(posed.library, posed.deformer.muscle_names, posed.deformer.sides, emotions)
+    activations, jaw = resolver.resolve(FaceState(emotions={name: 1.0}))
+    moved = np.asarray(posed.deformer.deform(activations, jaw=jaw))
+
+    def move(landmark):
+        i = posed.face.landmarks[landmark]
+        return (moved[i] - posed.rest[i]) / posed.unit
+
+    gap = (moved[posed.face.landmarks["upper_lip_center"], 1] - moved[posed.face.landmarks["lower_lip_center"], 1])
+    return move, gap - posed.lip_gap(None)
+
+
+def test_presets_show_their_emotions_signature(posed):
+    """The cues a viewer reads each preset by (Ekman & Friesen), as landmark movements."""
+    move, _ = _preset(posed, "sadness")
+    for s in SIDES:   # inner brows up, corners down
+        assert move(f"brow_inner_{s}")[1] > VISIBLE and move(f"mouth_corner_{s}")[1] < -VISIBLE
+    move, opened = _preset(posed, "surprise")
+    assert opened > 3 * VISIBLE * posed.unit
+    for s in SIDES:   # the whole brow up, the upper lid up
+        assert move(f"brow_inner_{s}")[1] > VISIBLE and move(f"brow_outer_{s}")[1] > VISIBLE
+        assert move(f"upper_lid_{s}")[1] > VISIBLE / 2
+    move, opened = _preset(posed, "fear")
+    assert opened > VISIBLE * posed.unit
+    for s, inward in (("left", -1.0), ("right", 1.0)):   # brows up and drawn together, lips stretched
+        assert move(f"brow_inner_{s}")[1] > VISIBLE / 2 and inward * move(f"brow_inner_{s}")[0] > VISIBLE / 2
+        assert -inward * move(f"mouth_corner_{s}")[0] > VISIBLE
+    move, _ = _preset(posed, "anger")
+    for s in SIDES:   # brows down, lids narrowed from below
+        assert move(f"brow_inner_{s}")[1] < -VISIBLE and move(f"lower_lid_{s}")[1] > VISIBLE / 2
+    move, _ = _preset(posed, "disgust")
+    for s in SIDES:   # nose wrinkled, upper lip up, corners down
+        assert move(f"nose_ala_{s}")[1] > VISIBLE and move(f"mouth_corner_{s}")[1] < 0
+    assert move("upper_lip_center")[1] > VISIBLE / 2
+    move, _ = _preset(posed, "contempt")   # one corner (the subject's right) up and back, the other not
+    right, left = move("mouth_corner_right"), move("mouth_corner_left")
+    assert right[1] > VISIBLE and right[1] > 3 * abs(left[1])
