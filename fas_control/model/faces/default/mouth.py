@@ -20,7 +20,8 @@ CAVITY_RINGS = (
     (2.15, 1.00, 1.04, 2.45, 0.0, 0.30),  # the palate and the floor of the mouth
     (1.70, 0.72, 0.72, 3.40, 0.0, 0.30),  # the soft palate, the root of the tongue
 )
-SEAL = (1.05, 4.0, 0.30)  # half width, depth, arch curvature of the throat ring
+SEAL = (1.05, 4.0, 0.30)
+LINE_CLEARANCE = 1e-5  # half width, depth, arch curvature of the throat ring
 TEETH_FRONT = 0.72  # the upper incisors' front face lies this far behind the upper lip edge
 UPPER_TEETH = ((0.50, 0.62, 0.20), (0.40, 0.54, 0.19), (0.44, 0.60, 0.28), (0.40, 0.50, 0.34), (0.40, 0.46, 0.36))
 LOWER_TEETH = ((0.32, 0.50, 0.18), (0.35, 0.50, 0.19), (0.40, 0.55, 0.26), (0.40, 0.47, 0.32), (0.42, 0.44, 0.35))
@@ -55,6 +56,9 @@ def cavity(upper_ring, lower_ring, corners, positions, line_y):
         flat = centre_z - depth - curve * x * x
         z = follow * (edge_z - depth) + (1.0 - follow) * flat
         y = line_y + height * _section(f)
+        # the corners and the throat ring sit a hair above the opening line, so that the jaw's
+        # "below the line" test keeps them fixed in float32 (a mesh file) as in float64
+        y = np.where(np.abs(y - line_y) < 1e-9, line_y + LINE_CLEARANCE, y)
         return np.stack([x, y, z], axis=1)
 
     ids_upper, ids_lower = [], []
