@@ -145,7 +145,7 @@ def teeth(front_z, line_y, upper: bool, n_lat, n_lon, per_side=5):
             if upper:
                 centre_y = line_y + 0.025 + 0.5 * height
             else:
-                centre_y = line_y - 0.07 - 0.5 * height
+                centre_y = line_y - 0.035 - 0.5 * height
             centre = np.array([side * x, centre_y, z]) - out * 0.5 * thick
             # incisal edges slightly thinner than the crown: taper the thickness toward the bite
             bite = (local[:, 1] / (0.5 * height)) * (-1.0 if upper else 1.0)

@@ -34,7 +34,7 @@ IRIS_CENTRE_V = 2.47  # the iris (radius 0.2 x the eye width) centre: the upper 
 # Mouth opening: a slit between the corners, lips nearly touching at rest.
 MOUTH_ROW = -2.2
 MOUTH_CORNER_U = 1.55
-MOUTH_GAP = 0.14
+MOUTH_GAP = 0.06
 MOUTH_BAND = 0.3
 
 BROW_ROW = 3.5
