@@ -17,7 +17,7 @@ from scipy.special import fresnel
 FRONT_Z = 8.5  # z of the base surface on the midline at v = 0
 C_FACE = 5.4  # the face part of a row ends here (the features have faded out)
 C_BACK = C_FACE + 13.8  # the back midline (c ~ arc length)
-V_BOTTOM = -14.0  # bottom of the neck, front
+V_BOTTOM = -12.8  # bottom of the neck, front
 V_POLE = 14.9  # the crown (the last row is this point)
 
 # Eye openings (per side, in |u|): corners on the seam row, almond lid curves.
@@ -200,10 +200,16 @@ def _spiral_rate(v):
 
 def _row_width(v):
     """Half-width of the head at row v (the side point of the loop)."""
-    knots = [(V_BOTTOM, 3.75), (-10.0, 3.65), (-7.5, 3.75), (-5.6, 4.05), (-4.0, 4.55), (-2.0, 5.05),
-             (0.5, 5.35), (3.0, 5.5), (6.0, 5.45), (9.0, 4.95), (11.0, 4.3), (13.0, 3.0), (14.3, 1.6), (V_POLE, 0.0)]
+    knots = [(V_BOTTOM, 3.75), (-10.0, 3.65), (-7.5, 3.7), (-5.6, 3.85), (-4.0, 4.25), (-2.0, 4.85),
+             (0.5, 5.35), (3.0, 5.5), (5.0, 5.5)]
     k = np.array(knots)
-    return PchipInterpolator(k[:, 0], k[:, 1])(v)
+    low = PchipInterpolator(k[:, 0], k[:, 1], extrapolate=True)(np.minimum(v, 5.0))
+    # above the temples the skull rounds off like an ellipse up to the crown (seen from the front)
+    y, _ = front_point(v)
+    y0 = float(front_point(np.array([5.0]))[0][0])
+    t = np.clip((y - y0) / (CROWN[1] - y0), 0.0, 1.0)
+    dome = 5.5 * np.sqrt(np.clip(1.0 - t ** 2.2, 0.0, 1.0))
+    return np.where(v <= 5.0, low, np.minimum(dome, 5.5))
 
 
 def _face_scale(v):
@@ -406,7 +412,7 @@ def feature_height(u, v, x, y, z):
     r2 = _LID_RADIUS ** 2 - (ax - cx) ** 2 - (y - cy) ** 2
     lid = np.where(r2 > 0, cz + np.sqrt(np.maximum(r2, 0.0)) - z, -10.0)
     near_eye = smoothstep((1.6 - np.hypot(au - EYE_CENTER_U, v - EYE_ROW)) / 0.3)
-    h = h + near_eye * (_smooth_max(h, lid, 0.12) - h)
+    h = h + near_eye * (_smooth_max(h, lid, 0.2) - h)
     # around the opening (the corners included) the skin lies on the lid sphere itself
     t = _eye_t(au)
     seam = EYE_ROW + eye_tilt(au)
@@ -427,7 +433,7 @@ def feature_height(u, v, x, y, z):
     h -= along * 0.085 * _gauss(np.maximum(d, 0.0), 0.06)
     # upper lid crease (the fold above the lid) and a faint line under the lower lid
     crease = 1.0 - smoothstep((np.abs(_eye_t(au)) - 0.7) / 0.45)
-    h -= crease * (0.08 * _gauss(d_up - 0.3, 0.06) + 0.025 * _gauss(d_lo - 0.22, 0.07))
+    h -= crease * (0.05 * _gauss(d_up - 0.3, 0.08) + 0.025 * _gauss(d_lo - 0.22, 0.07))
     return h
 
 
