@@ -108,9 +108,9 @@ def test_dumps_library_round_trips(library, tmp_path):
 
 def test_shipped_emotions_file_parses():
     emotions = load_emotions(REPO / "configs" / "emotions.toml")
-    assert emotions["happiness"] == {"6": 1.0, "12": 1.0}
+    assert emotions["happiness"] == {"6": 1.0, "12": 1.0, "25": 1.0}
     assert emotions["surprise"] == {"1": 1.0, "2": 1.0, "5": 0.4, "26": 1.0}
-    assert emotions["contempt"] == {"R12": 0.2, "R14": 0.2}
+    assert emotions["contempt"] == {"R12": 0.6, "R14": 0.8}
     assert set(emotions) == {"happiness", "sadness", "surprise", "fear", "anger", "disgust", "contempt"}
 
 
@@ -177,10 +177,10 @@ def test_load_emotions_warns_about_and_drops_missing_aus(library):
         emotions = load_emotions(REPO / "configs" / "emotions.toml", library)
     messages = [str(w.message) for w in caught]
     assert any("'happiness'" in m and "AU 6" in m for m in messages)
-    assert emotions["happiness"] == {"12": 1.0}
+    assert emotions["happiness"] == {"12": 1.0}   # 6 and 25 are not in the test library
     assert emotions.missing["surprise"] == ["2", "5"]
     assert emotions["surprise"] == {"1": 1.0, "26": 1.0}
-    assert emotions.missing["contempt"] == ["R14"] and emotions["contempt"] == {"R12": 0.2}
+    assert emotions.missing["contempt"] == ["R14"] and emotions["contempt"] == {"R12": 0.6}
 
 
 def test_load_emotions_rejects_bad_expression_with_line(tmp_path):
@@ -416,3 +416,21 @@ def test_record_au_accepts_numpy_values_from_the_live_loop(lib_path):
                       muscle_names=MUSCLES)
     assert entry.muscles == {"zyg_left": 0.5, "zyg_right": 0.25} and entry.jaw == 1.0
     assert type(load_library(lib_path).aus[12].jaw) is float
+
+
+@pytest.mark.parametrize("face", ["default", "waters"])
+def test_pipeline_on_shipped_files_warns_about_no_missing_au(request, face):
+    """live, replay and demo build their pipeline this way: no missing-AU warning for shipped files."""
+    import warnings
+
+    from fas_control.pipeline import Pipeline
+
+    spec = face if face == "default" else f"waters:{request.getfixturevalue('waters_dir')}"
+    mappings = sorted((REPO / "configs" / "mappings").glob("*.toml"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for mapping in mappings:
+            if face == "waters" and mapping.stem == "expression-editor":
+                continue   # binds the default rig's muscle names
+            pipeline = Pipeline.build(spec, mapping_path=mapping)
+            assert pipeline.resolver is not None

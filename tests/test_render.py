@@ -16,7 +16,7 @@ from fas_control.model.face import Face
 from fas_control.render import VertexNormals, VideoWriter, contact_sheet
 from fas_control.render.scene import (BACKGROUND, PUPIL_COLOR, SCLERA_COLOR, bowl, eye_parts, eyeball,
                                       frame_camera, layout_face, look_along, mouth_part)
-from fas_control.render.sheet import LABEL_HEIGHT, PADDING, SHEET_COLOR, cell_origin
+from fas_control.render.sheet import PADDING, SHEET_COLOR, cell_origin, sheet_geometry
 
 REPO = Path(__file__).resolve().parent.parent
 PYTHON = sys.executable
@@ -176,29 +176,75 @@ def default_face():
     return make_default_face(6000)
 
 
-def test_openings_never_show_the_background(default_face):
-    """Eye and mouth openings of the default face are filled by eyeballs and mouth bag, at rest
-    and with the mouth pulled open, and the parts stay inside the face's silhouette."""
+def _holes(mask):
     from scipy.ndimage import binary_fill_holes
 
+    return binary_fill_holes(mask) & ~mask
+
+
+def test_openings_of_an_open_mask_never_show_the_background(waters_dir):
+    """A mask's eye and mouth openings (the Waters face) are filled by eyeballs and the mouth bag,
+    at rest and with the mouth pulled open, and the parts stay inside the face's silhouette."""
+    from scipy.ndimage import binary_fill_holes
+
+    from fas_control.model import load_face
     from fas_control.render import Renderer
 
+    face, _rig = load_face(f"waters:{waters_dir}")
     size = 192
-    opened = default_face.vertices.copy()
-    lower_lip = default_face.vertices[default_face.landmarks["lower_lip_center"]]
-    below_mouth = np.exp(-np.sum((default_face.vertices[:, :2] - lower_lip[:2]) ** 2, axis=1) / 0.8)
-    opened[:, 1] -= 1.2 * below_mouth * (default_face.vertices[:, 1] <= lower_lip[1] + 1e-9)
-    with Renderer(default_face, size, size, parts=False) as skin_only, \
-            Renderer(default_face, size, size, parts=True) as full:
+    opened = face.vertices.copy()
+    lower_lip = face.landmark_position("lower_lip_center")
+    width = np.linalg.norm(face.landmark_position("mouth_corner_left") - face.landmark_position("mouth_corner_right"))
+    below_mouth = np.exp(-np.sum((face.vertices[:, :2] - lower_lip[:2]) ** 2, axis=1) / (0.5 * width) ** 2)
+    opened[:, 1] -= 0.4 * width * below_mouth * (face.vertices[:, 1] <= lower_lip[1] + 1e-9)
+    with Renderer(face, size, size, parts=False) as skin_only, Renderer(face, size, size, parts=True) as full:
         hole_counts = []
-        for vertices in (default_face.vertices, opened):
+        for vertices in (face.vertices, opened):
             bare = background_mask(skin_only.render(vertices))
-            hole_counts.append((binary_fill_holes(bare) & ~bare).sum())
+            hole_counts.append(_holes(bare).sum())
             covered = background_mask(full.render(vertices))
             assert (binary_fill_holes(bare) & ~covered).sum() <= 2
             assert not (covered & ~binary_fill_holes(bare)).any()
     assert hole_counts[0] > 20  # open eyes at rest
     assert hole_counts[1] > hole_counts[0] + 20  # and an open mouth
+
+
+OPEN_JAW = 2.5
+
+
+def test_the_default_head_shows_no_background_and_its_teeth_when_the_jaw_opens(default_face):
+    """The default head: eyeballs fill the eye openings (the view through them would otherwise
+    show the background past the culled inside of the skull); the sealed mouth cavity shows dark,
+    and opening the jaw shows off-white teeth between the lips, which at rest hide them."""
+    from fas_control.model import Deformer, load_face
+    from fas_control.render import Renderer
+
+    default_face, rig = load_face("default", resolution=6000)
+    deformer = Deformer(default_face, rig)
+    size = 256
+    with Renderer(default_face, size, size, parts=False) as skin_only, \
+            Renderer(default_face, size, size, zoom=1.5) as full:
+        assert _holes(background_mask(skin_only.render())).sum() > 20  # open eyes, seen through
+        layout = full.face_scene.layout
+        # jaw 2.5 = 20 degrees (AU26); at 4.0 (32) the lower incisors tilt back behind the lower lip
+        images = {jaw: full.render(deformer.deform({}, jaw=jaw)) for jaw in (0.0, OPEN_JAW)}
+    for image in images.values():
+        assert _holes(background_mask(image)).sum() <= 2
+    top = project(layout, default_face.landmark_position("nose_tip"), size)[0]
+    bottom = project(layout, default_face.landmark_position("chin"), size)[0]
+    left = project(layout, default_face.landmark_position("mouth_corner_right"), size)[1]
+    right = project(layout, default_face.landmark_position("mouth_corner_left"), size)[1]
+
+    def teeth(image):
+        rgb = image[top:bottom, left:right].astype(int)
+        return int(((rgb.min(axis=2) > 140) & (np.ptp(rgb, axis=2) < 45)).sum())
+
+    def cavity(image):
+        rgb = image[top:bottom, left:right].astype(int)
+        return int(((rgb.max(axis=2) < 90) & (rgb[:, :, 0] > rgb[:, :, 2] + 8)).sum())
+
+    assert teeth(images[OPEN_JAW]) > teeth(images[0.0]) + 30
+    assert cavity(images[OPEN_JAW]) > cavity(images[0.0]) + 30  # the dark red mouth inside
 
 
 def test_lips_are_tinted_and_coloured_skin_updates_in_place(default_face):
@@ -211,17 +257,12 @@ def test_lips_are_tinted_and_coloured_skin_updates_in_place(default_face):
         rest = renderer.render()
         assert not np.array_equal(renderer.render(moved), rest)
         np.testing.assert_array_equal(renderer.render(), rest)
-        camera = renderer.face_scene.layout.camera_pose
-    lip = default_face.vertices[default_face.landmarks["lower_lip_center"]] + [0, -0.15, 0]
-    cheek = default_face.vertices[default_face.landmarks["cheek_left"]]
-    focal = size / 2 / np.tan(np.radians(24.0) / 2)
-
-    def pixel(point):
-        rel = point - camera[:3, 3]
-        return rest[int(size / 2 - focal * rel[1] / -rel[2]), int(size / 2 + focal * rel[0] / -rel[2])].astype(int)
-
-    lip_rgb, cheek_rgb = pixel(lip), pixel(cheek)
-    assert lip_rgb[0] - lip_rgb[1] > cheek_rgb[0] - cheek_rgb[1] + 10  # redder than the cheek
+        layout = renderer.face_scene.layout
+    lips = np.unique(default_face.faces[default_face.parts["lips"]])
+    pixels = np.array([project(layout, p, size) for p in default_face.vertices[lips]])
+    lip_rgb = np.median(rest[pixels[:, 0], pixels[:, 1]].astype(int), axis=0)
+    cheek_rgb = rest[project(layout, default_face.landmark_position("cheek_left"), size)].astype(int)
+    assert lip_rgb[0] / lip_rgb[1] > cheek_rgb[0] / cheek_rgb[1] + 0.1  # redder than the cheek
 
 
 def test_skin_colors_soften_the_lip_edge():
@@ -248,21 +289,21 @@ def test_lean_shader_matches_pyrender_pbr(face):
 
     with Renderer(face, SIZE, SIZE, lean_shader=False) as full:
         reference = full.render()
-    with Renderer(face, SIZE, SIZE, lean_shader=True) as lean:
+    with Renderer(face, SIZE, SIZE, lean_shader=True, shading="pbr") as lean:
         image = lean.render()
     assert np.abs(reference.astype(int) - image).mean() < 1.0
 
 
 def test_lean_path_matches_pyrender_pbr_on_the_default_face(default_face):
-    """Our GL path (per-vertex or per-pixel BRDF, backdrop for the static parts) against pyrender's
-    shaders, on the real face: lips, eyes and mouth bag included."""
+    """Our GL path with shading="pbr" (per-vertex or per-pixel BRDF, backdrop for the static parts)
+    against pyrender's shaders, on the real face: lips, eyes and mouth bag included."""
     from fas_control.render import Renderer
 
     size = 192
     with Renderer(default_face, size, size, lean_shader=False) as full:
         reference = full.render()
     for lighting in ("vertex", "pixel"):
-        with Renderer(default_face, size, size, lighting=lighting) as lean:
+        with Renderer(default_face, size, size, lighting=lighting, shading="pbr") as lean:
             image = lean.render()
         assert np.abs(reference.astype(int) - image).mean() < 1.0, lighting
 
@@ -469,12 +510,23 @@ def test_look_along_points_minus_z_along_direction():
 
 
 def test_eyeball_looks_forward_with_dark_pupil():
-    vertices, faces, colors = eyeball(np.array([1.0, 2.0, 3.0]), 0.5)
+    vertices, faces, colors = eyeball(np.array([1.0, 2.0, 3.0]), 0.5, cornea=None)
     front = np.argmax(vertices[:, 2])
     back = np.argmin(vertices[:, 2])
     np.testing.assert_allclose(colors[front], PUPIL_COLOR)
     np.testing.assert_allclose(colors[back], SCLERA_COLOR)
     np.testing.assert_allclose(np.linalg.norm(vertices - [1, 2, 3], axis=1), 0.5)
+
+
+def test_cornea_bulges_over_the_iris_only():
+    iris = np.radians(20)
+    flat, _, colors = eyeball(np.zeros(3), 1.0, iris_angle=iris, cornea=None)
+    bulged, _, _ = eyeball(np.zeros(3), 1.0, iris_angle=iris)
+    radius = np.linalg.norm(bulged, axis=1)
+    angle = np.arccos(np.clip(flat[:, 2], -1, 1))
+    np.testing.assert_allclose(radius[angle > iris + np.radians(1)], 1.0)  # the sclera stays on the ball
+    assert radius[np.argmax(flat[:, 2])] > 1.03  # the front of the cornea stands out
+    assert (radius >= 1.0 - 1e-9).all()
 
 
 def test_bowl_opens_toward_the_viewer_and_faces_inward():
@@ -513,16 +565,40 @@ def test_contact_sheet_layout_and_labels():
     labels = ["AU1", "AU2", "", "AU12", "AU26"]
     sheet = contact_sheet(images, labels, columns=2)
     rows, columns = 3, 2
-    assert sheet.shape == (PADDING + rows * (20 + LABEL_HEIGHT + PADDING), PADDING + columns * (30 + PADDING), 3)
+    strip = sheet_geometry(images, labels, columns)["label_height"]
+    assert strip >= 11
+    assert sheet.shape == (PADDING + rows * (20 + strip + PADDING), PADDING + columns * (30 + PADDING), 3)
     for number, image in enumerate(images):
-        x, y = cell_origin(number, columns, (20, 30))
+        x, y = cell_origin(number, columns, (20, 30), strip)
         np.testing.assert_array_equal(sheet[y:y + 20, x:x + 30], image)
-        strip = sheet[y + 20:y + 20 + LABEL_HEIGHT, x:x + 30].astype(int)
-        has_text = (np.abs(strip - SHEET_COLOR).sum(axis=2) > 100).any()
+        text = sheet[y + 20:y + 20 + strip, x:x + 30].astype(int)
+        has_text = (np.abs(text - SHEET_COLOR).sum(axis=2) > 100).any()
         assert has_text == bool(labels[number])
-    empty_cell = cell_origin(5, columns, (20, 30))
+    empty_cell = cell_origin(5, columns, (20, 30), strip)
     np.testing.assert_array_equal(sheet[empty_cell[1]:empty_cell[1] + 20, empty_cell[0]:empty_cell[0] + 30],
                                   np.broadcast_to(SHEET_COLOR, (20, 30, 3)))
+
+
+def test_contact_sheet_labels_are_readable_at_sheet_cell_size():
+    """Big cells get a big font (text at least 14 px tall) and two-line labels: number and name,
+    each line centred and inside its cell."""
+    size = 360
+    images = [np.zeros((size, size, 3), np.uint8)] * 2
+    labels = ["AU12\nlip corner puller", "neutral"]
+    geometry = sheet_geometry(images, labels)
+    sheet = contact_sheet(images, labels)
+    assert geometry["font_size"] >= 20 and geometry["label_height"] >= 2 * geometry["font_size"]
+    x, y = cell_origin(0, geometry["columns"], (size, size), geometry["label_height"])
+    text = np.abs(sheet[y + size:y + size + geometry["label_height"], x:x + size].astype(int)
+                  - SHEET_COLOR).sum(axis=2) > 100
+    rows = np.flatnonzero(text.any(axis=1))
+    line_gap = np.flatnonzero(np.diff(rows) > 1)
+    assert len(line_gap) == 1  # two lines of text
+    first, second = rows[:line_gap[0] + 1], rows[line_gap[0] + 1:]
+    assert np.ptp(first) + 1 >= 14 and np.ptp(second) + 1 >= 10
+    columns_used = np.flatnonzero(text.any(axis=0))
+    assert abs((columns_used[0] + columns_used[-1]) / 2 - size / 2) < 8  # centred
+    assert columns_used[-1] - columns_used[0] > size / 3  # "lip corner puller" is wide, not a smudge
 
 
 def test_contact_sheet_default_columns_and_errors():
@@ -608,3 +684,296 @@ def test_msaa_smooths_edges_only(face, renderer):
     difference = np.abs(image.astype(int) - plain).sum(axis=2)
     assert difference.any()
     assert difference.mean() < 3.0
+
+
+# ---------------------------------------------------------------- views, zoom, materials
+
+
+def project(layout, point, size):
+    """(row, column) of a world point in a size x size render with `layout`'s camera."""
+    x, y, z, _ = np.linalg.inv(layout.camera_pose) @ np.append(point, 1.0)
+    focal = size / 2 / np.tan(layout.y_fov / 2)
+    return int(np.floor(size / 2 - focal * y / -z)), int(np.floor(size / 2 + focal * x / -z))
+
+
+def test_views_turn_the_camera_about_the_head(default_face):
+    """front: the nose tip near the middle of its row; profile: the nose is the silhouette's tip,
+    sticking out past the lips and the brow; three-quarter in between."""
+    from fas_control.render import Renderer
+
+    size = 160
+    images, offsets = {}, {}
+    for view in ("front", "three-quarter", "profile"):
+        with Renderer(default_face, size, size, view=view) as renderer:
+            image = renderer.render()
+            layout = renderer.face_scene.layout
+        mask = background_mask(image)
+        images[view] = image
+        row, col = project(layout, default_face.landmark_position("nose_tip"), size)
+        assert mask[row, col - 1:col + 2].any(), view
+        covered = np.flatnonzero(mask[row])
+        offsets[view] = (col - (covered[0] + covered[-1]) / 2) / (covered[-1] - covered[0])
+        if view == "profile":
+            def front_edge(name):
+                return np.flatnonzero(mask[project(layout, default_face.landmark_position(name), size)[0]]).max()
+            assert front_edge("nose_tip") >= covered.max() - 1
+            assert front_edge("nose_tip") > front_edge("upper_lip_center") + 3
+            assert front_edge("nose_tip") > front_edge("forehead_center") + 3
+    assert abs(offsets["front"]) < 0.1
+    assert offsets["profile"] > 0.4
+    assert abs(offsets["front"]) + 0.1 < abs(offsets["three-quarter"]) < abs(offsets["profile"]) - 0.1
+    for a, b in [("front", "three-quarter"), ("three-quarter", "profile"), ("front", "profile")]:
+        assert np.abs(images[a].astype(int) - images[b]).mean() > 3, (a, b)
+
+
+def test_zoom_magnifies_the_head(face):
+    from fas_control.render import Renderer
+
+    widths = {}
+    for zoom in (0.5, 1.0):
+        with Renderer(face, SIZE, SIZE, zoom=zoom) as renderer:
+            cols = np.flatnonzero(background_mask(renderer.render()).any(axis=0))
+        widths[zoom] = cols[-1] - cols[0] + 1
+    assert widths[0.5] == pytest.approx(widths[1.0] / 2, rel=0.12)
+    with Renderer(face, SIZE, SIZE, zoom=3.0) as renderer:
+        assert background_mask(renderer.render()).mean() > 0.85  # the head fills the picture
+
+
+def test_bad_view_and_zoom_are_refused(face):
+    from fas_control.render import Renderer
+
+    with pytest.raises(ValueError, match="view"):
+        Renderer(face, 32, 32, view="top")
+    for zoom in (0, -1, float("nan")):
+        with pytest.raises(ValueError, match="zoom"):
+            Renderer(face, 32, 32, zoom=zoom)
+
+
+def with_extra(face, vertices, faces, **fields):
+    """`face` plus extra skin geometry appended (landmarks and parts keep their indices)."""
+    out = Face(face.name, np.vstack([face.vertices, vertices]),
+               np.vstack([face.faces, np.asarray(faces) + len(face.vertices)]), dict(face.landmarks),
+               dict(face.parts))
+    for name, value in fields.items():
+        setattr(out, name, value)
+    return out
+
+
+def plate(center, half, z, flip=False):
+    """Two triangles: a square of half-size `half` at depth z facing +z (or -z)."""
+    x, y = center
+    vertices = np.array([[x - half, y - half, z], [x + half, y - half, z], [x + half, y + half, z],
+                         [x - half, y + half, z]])
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    return vertices, faces[:, ::-1] if flip else faces
+
+
+def test_camera_frames_the_head_not_whatever_else_is_in_the_mesh(default_face):
+    chin = default_face.landmark_position("chin")
+    height = default_face.landmark_position("eye_center_left")[1] - chin[1]
+    body = with_extra(default_face, *plate((chin[0], chin[1] - 4 * height), 3 * height, chin[2] - height))
+    plain, framed = layout_face(default_face, 128, 128), layout_face(body, 128, 128)
+    np.testing.assert_allclose(framed.camera_pose, plain.camera_pose)
+    whole_box, _, _ = frame_camera(body.vertices, 1.0)
+    assert not np.allclose(whole_box, plain.camera_pose)  # the shoulders would have changed the framing
+    left, right = (project(plain, default_face.landmark_position(f"eye_outer_corner_{s}"), 128)[1]
+                   for s in ("left", "right"))
+    assert abs(left - right) > 0.25 * 128  # the head, not a speck in a big picture
+
+
+def test_part_materials_colour_the_skin():
+    """Each part (here the top half of a sphere) colours and textures the skin: its pole takes the
+    part's colour and material, the other pole stays skin."""
+    from fas_control.render.scene import PART_MATERIALS, SKIN_COLOR, SKIN_MATERIAL, skin_colors, skin_materials
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    top = np.flatnonzero(vertices[faces].mean(axis=1)[:, 1] > 0)
+    pole, other = np.argmax(vertices[:, 1]), np.argmin(vertices[:, 1])
+
+    def part(name):
+        face = Face("parts", vertices, faces, {}, parts={name: top})
+        return skin_colors(face)[:, :3] * SKIN_COLOR, skin_materials(face)
+
+    (teeth, _), (tongue, _), (brow, _), (lash, _), (hair, _) = (
+        part(n) for n in ("teeth_upper", "tongue", "brow_left", "lash_right", "hair"))
+    (lips, lips_material), (cavity, cavity_material) = part("lips"), part("mouth_inner")
+    assert teeth[pole].min() > 0.55 and np.ptp(teeth[pole]) < 0.2  # off-white
+    assert tongue[pole][0] > 2 * tongue[pole][1] and tongue[pole][0] > 0.4  # pink-red
+    assert brow[pole].max() < 0.1 and lash[pole].max() < 0.05 and hair[pole].max() < 0.1  # dark hair
+    assert cavity[pole].max() < 0.3 and cavity[pole][0] > 3 * cavity[pole][2]  # dark red
+    assert lips_material[pole, 0] < SKIN_MATERIAL[0] - 0.1  # wet: smoother than skin
+    assert cavity_material[pole, 3] < 0.5  # the cavity gets little direct light
+    np.testing.assert_allclose(teeth[other], SKIN_COLOR)
+    np.testing.assert_allclose(lips_material[other], SKIN_MATERIAL)
+    assert skin_colors(Face("bare", vertices, faces, {}, parts={"eye_left": top})) is None
+    assert set(PART_MATERIALS) >= {"lips", "brow", "lash", "hair", "teeth", "tongue", "mouth_inner"}
+
+
+def test_skin_shading_bleeds_warm_light_past_the_terminator(face):
+    """Where the metallic-roughness shading falls dark, the skin shading stays lit and redder."""
+    from fas_control.render import Renderer
+
+    with Renderer(face, SIZE, SIZE, shading="pbr") as pbr, Renderer(face, SIZE, SIZE) as skin:
+        flat, warm = pbr.render().astype(float), skin.render().astype(float)
+    mask = background_mask(flat.astype(np.uint8))
+    dark = mask & (luminance(flat) < np.percentile(luminance(flat)[mask], 15))
+    assert dark.sum() > 20
+    assert luminance(warm)[dark].mean() > luminance(flat)[dark].mean() + 5
+    ratio = lambda image: (image[dark, 0] / np.maximum(image[dark, 1], 1)).mean()  # noqa: E731
+    assert ratio(warm) > ratio(flat) + 0.05
+
+
+def test_wet_lips_shine_more_than_skin(face):
+    from fas_control.render import Renderer
+
+    wet = Face(face.name, face.vertices, face.faces, face.landmarks, parts={"lips": np.arange(len(face.faces))})
+    peaks = {}
+    for name, subject in (("skin", face), ("lips", wet)):
+        with Renderer(subject, SIZE, SIZE, parts=False) as renderer:
+            image = renderer.render()
+        lum = luminance(image)[background_mask(image)]
+        peaks[name] = lum.max() - np.median(lum)
+    assert peaks["lips"] > peaks["skin"] + 15
+
+
+def test_eyes_have_a_wet_highlight(default_face):
+    from fas_control.render import Renderer
+
+    size = 256
+    with Renderer(default_face, size, size, zoom=3.0) as renderer:
+        image = renderer.render()
+        layout = renderer.face_scene.layout
+    row, col = project(layout, default_face.landmark_position("eye_center_left"), size)
+    eye = image[max(row - 25, 0):row + 25, max(col - 35, 0):col + 35].astype(int)
+    assert (eye.min(axis=2) >= 245).sum() >= 2  # a near-white catchlight
+    assert (eye.max(axis=2) < 60).sum() >= 20  # and the pupil
+
+
+def test_given_eyeballs_show_inside_a_closed_head(default_face):
+    """The default head places its own eyeballs (Face.eyeballs): they are depth-tested, so the
+    inside of the skull (here drawn double-sided, so it would show) does not hide them, and a lid
+    pushed a little into the eyeball still covers it. The old trick (parts always behind the
+    skin) shows the inside of the skull in the eye instead."""
+    from fas_control.render import Renderer
+    from fas_control.render.scene import closed_head, given_eyeball
+
+    size = 192
+    eyeballs = default_face.eyeballs
+    assert given_eyeball(default_face, "left")[1] == pytest.approx(eyeballs["left"][1])
+    open_parts = {k: v for k, v in default_face.parts.items() if k != "mouth_inner"}
+    # double-sided (no mouth_inner: not a closed head), without and with its own eyeballs
+    old = Face(default_face.name, default_face.vertices, default_face.faces, default_face.landmarks, open_parts)
+    new = Face(default_face.name, default_face.vertices, default_face.faces, default_face.landmarks, open_parts)
+    new.eyeballs = eyeballs
+    assert not closed_head(new)
+    images = {}
+    for name, subject in (("old", old), ("new", new)):
+        with Renderer(subject, size, size, zoom=2.0) as renderer:
+            images[name] = renderer.render()
+            if name == "new":
+                layout = renderer.face_scene.layout
+                assert layout.parts_depth_push == pytest.approx(min(r for _, r in eyeballs.values()))
+                lids = np.unique(default_face.faces[default_face.parts["eye_left"]])
+                center, radius = eyeballs["left"]
+                for name, depth in (("sunk", 0.3), ("buried", 2.5)):
+                    moved = subject.vertices.copy()
+                    moved[lids, 2] -= depth * radius  # the lid dips into the eyeball (or far behind it)
+                    images[name] = renderer.render(moved)
+    pupil = project(layout, center + [0, 0, radius], size)
+    assert images["new"][pupil].max() < 60  # the pupil
+    row, col = project(layout, center, size)
+    window = (slice(row - 12, row + 12), slice(col - 16, col + 16))
+
+    def eyeball_pixels(image):  # the sclera: light grey-white (skin and lids are red-brown)
+        rgb = image[window].astype(int)
+        return int(((rgb[:, :, 0] - rgb[:, :, 1] < 30) & (rgb.min(axis=2) > 110)).sum())
+
+    shown = {name: eyeball_pixels(image) for name, image in images.items()}
+    assert shown["new"] > 20 and shown["old"] < 5  # without the depth test the inside of the skull hides it
+    assert abs(shown["sunk"] - shown["new"]) <= 0.15 * shown["new"]  # the lids still cover as much
+    assert shown["buried"] > 1.3 * shown["new"]  # lids far behind the eyeball do not show
+
+
+def test_closed_heads_cull_back_faces_open_masks_do_not(face):
+    """A head whose skin closes over the mouth (part mouth_inner) never shows a back face, so the
+    renderer culls them; an open mask keeps them (its lip insides would show the background)."""
+    from fas_control.render import Renderer
+    from fas_control.render.scene import closed_head
+
+    front = face.vertices[:, 2].max() + 0.2
+    away = plate((0.0, 0.0), 0.3, front, flip=True)  # a square in front of the face, facing away
+    mask, head = with_extra(face, *away), with_extra(face, *away)
+    head.parts = {"mouth_inner": np.arange(10)}
+    assert closed_head(head) and not closed_head(mask)
+    with Renderer(mask, SIZE, SIZE) as renderer:
+        seen = renderer.render()
+    with Renderer(head, SIZE, SIZE) as renderer:
+        culled = renderer.render()
+    with Renderer(face, SIZE, SIZE) as renderer:
+        bare = renderer.render()
+    middle = (slice(SIZE // 2 - 5, SIZE // 2 + 5),) * 2
+    assert np.abs(seen[middle].astype(int) - bare[middle]).mean() > 10  # the back face is drawn
+    assert np.abs(culled[middle].astype(int) - bare[middle]).mean() < 3  # culled: the face behind it shows
+
+
+def test_zooming_in_keeps_the_face_in_the_picture(default_face):
+    """Zoomed in, the view's centre moves from the head's toward the face's: from three-quarter the
+    face (eyes to chin) stays inside the picture instead of sliding off toward the nose side."""
+    from fas_control.render.scene import layout_face
+
+    size = 200
+    for view in ("front", "three-quarter"):
+        layout = layout_face(default_face, size, size, view=view, zoom=2.0)
+        for name in ("eye_outer_corner_left", "eye_outer_corner_right", "chin", "nose_tip", "mouth_corner_left"):
+            row, col = project(layout, default_face.landmark_position(name), size)
+            assert 0 <= row < size and 0 <= col < size, (view, name)
+        plain = layout_face(default_face, size, size, view=view, zoom=2.0)
+        plain_pose = layout_face(default_face, size, size, view=view, zoom=1.0).camera_pose
+        assert not np.allclose(plain.camera_pose[:3, 3], plain_pose[:3, 3])  # the camera did move over
+
+
+def test_skin_tone_flushes_the_cheeks(default_face):
+    from fas_control.render.scene import SKIN_COLOR, skin_colors, skin_tone
+
+    tone = skin_tone(default_face)
+    rgb = skin_colors(default_face)[:, :3] * SKIN_COLOR
+
+    def redness(name):
+        index = default_face.landmarks[name]
+        return rgb[index, 0] / rgb[index, 1]
+
+    assert redness("cheek_left") > redness("forehead_center") + 0.1
+    assert redness("cheek_right") > redness("forehead_center") + 0.1
+    np.testing.assert_allclose(tone[default_face.landmarks["forehead_center"]], 1.0, atol=0.02)
+    assert skin_tone(synthetic_face()) is not None and skin_tone(Face("bare", np.eye(3), [[0, 1, 2]], {})) is None
+
+
+def test_hair_has_streaks_not_a_flat_colour(default_face):
+    from fas_control.render.scene import HAIR_STREAKS, SKIN_COLOR, hair_streaks, skin_colors
+
+    streaks = hair_streaks(default_face)[:, 0]
+    assert streaks.min() >= 1 - HAIR_STREAKS - 1e-9 and streaks.max() <= 1 + HAIR_STREAKS + 1e-9
+    hair = np.setdiff1d(np.unique(default_face.faces[default_face.parts["hair"]]),
+                        np.unique(np.delete(default_face.faces, default_face.parts["hair"], axis=0)))
+    lum = (skin_colors(default_face)[hair, :3] * SKIN_COLOR).sum(axis=1)
+    assert lum.std() / lum.mean() > 0.05  # streaks of lighter and darker hair
+
+
+@pytest.mark.parametrize("view", ["three-quarter", "profile"])
+def test_parts_of_an_open_mask_stay_inside_its_outline_from_the_side(waters_dir, view):
+    """From the side, the eyeballs and the mouth bag behind an open mask would stand out past its
+    edge; they are kept inside the mask's outline (openings filled)."""
+    from scipy.ndimage import binary_dilation, binary_fill_holes
+
+    from fas_control.model import load_face
+    from fas_control.render import Renderer
+
+    face, _rig = load_face(f"waters:{waters_dir}")
+    size = 384
+    for zoom in (1.0, 3.0):
+        with Renderer(face, size, size, view=view, zoom=zoom, parts=False) as bare, \
+                Renderer(face, size, size, view=view, zoom=zoom) as full:
+            outline = binary_dilation(binary_fill_holes(background_mask(bare.render())), iterations=2)
+            covered = background_mask(full.render())
+        assert not (covered & ~outline).any(), (view, zoom, int((covered & ~outline).sum()))

@@ -25,6 +25,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--width", type=numbers.pixels, default=512)
     parser.add_argument("--height", type=numbers.pixels, default=512)
     parser.add_argument("--resolution", type=numbers.resolution, default=None, help="mesh resolution for generated faces")
+    from ..render.view import add_view_arguments
+
+    add_view_arguments(parser)
 
 
 def expression_state(text: str, emotions_path=None, scale: str = "unit"):
@@ -75,7 +78,8 @@ def run(args) -> int:
         print(f"wrote {out}")
     if args.render:
         from ..render import render_png
+        from ..render.view import view_options
 
-        render_png(face, deformed, args.render, args.width, args.height)
+        render_png(face, deformed, args.render, args.width, args.height, **view_options(args))
         print(f"wrote {args.render}")
     return 0

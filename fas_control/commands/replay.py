@@ -38,9 +38,11 @@ def add_arguments(p):
     p.add_argument("--quiet", action="store_true", help="no progress bar or notes")
     from fas_control.outputs.actuators import add_actuator_arguments
     from fas_control.render import add_gl_argument
+    from fas_control.render.view import add_view_arguments
 
     add_gl_argument(p)
     add_actuator_arguments(p)
+    add_view_arguments(p)
 
 
 def _load(args):
@@ -90,7 +92,10 @@ def render_offline(take, pipeline, fps, args) -> int:
     total = None if big else frame_count(take, fps, args.from_s, args.to_s, args.speed, exact)
     frames = replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed, exact)
     platform = None if getattr(args, "gl", "auto") == "auto" else args.gl
-    written = render_to_video(frames, pipeline.face, args.out, fps, args.size, platform, total, not args.quiet)
+    from fas_control.render.view import view_options
+
+    written = render_to_video(frames, pipeline.face, args.out, fps, args.size, platform, total, not args.quiet,
+                              renderer_options=view_options(args))
     if not args.quiet:
         print(f"replay: {written} frames at {fps:g} fps -> {args.out}", file=sys.stderr)
     return 0
@@ -112,7 +117,10 @@ def replay_realtime(take, pipeline, fps, args) -> int:
         outputs.append(PreviewServer(args.preview, args.host))
         print(f"preview: {outputs[-1].url}", file=sys.stderr)
     stats = LiveStats()
-    driver = FrameDriver(pipeline.face, outputs, (args.size, args.size), stats=stats)
+    from fas_control.render.view import view_options
+
+    driver = FrameDriver(pipeline.face, outputs, (args.size, args.size), stats=stats,
+                         renderer_options=view_options(args))
     period_ns = 1e9 / fps
     wall0 = first_t = None
     shown = skipped = 0
@@ -161,7 +169,9 @@ def replay_actuators(take, pipeline, args) -> int:
         outputs.append(WindowOutput(title=f"fas-control replay {args.log}"))
     elif args.preview is not None:
         outputs.append(PreviewServer(args.preview, args.host))
-    driver = FrameDriver(pipeline.face, outputs, (args.size, args.size))
+    from fas_control.render.view import view_options
+
+    driver = FrameDriver(pipeline.face, outputs, (args.size, args.size), renderer_options=view_options(args))
     stop = threading.Event()
     try:
         with stop_on_signals(stop):

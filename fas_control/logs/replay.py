@@ -282,7 +282,8 @@ def state_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, speed
 
 
 def render_to_video(frames, face, out, fps: float, size: int, platform: str | None = None,
-                    total: int | None = None, progress: bool = False, sinks=()) -> int:
+                    total: int | None = None, progress: bool = False, sinks=(),
+                    renderer_options: dict | None = None) -> int:
     """Render (k, t_ns, vertices) frames through the frame driver, every frame in order, to an MP4 or a
     PNG folder (encoded on its own thread) and any other `sinks`. Returns the number of frames written."""
     import sys
@@ -294,7 +295,8 @@ def render_to_video(frames, face, out, fps: float, size: int, platform: str | No
     from fas_control.outputs.video import VideoOutput
 
     video = VideoOutput(out, fps)
-    driver = FrameDriver(face, [video, *sinks], (size, size), platform=platform, every_frame=True)
+    driver = FrameDriver(face, [video, *sinks], (size, size), platform=platform, every_frame=True,
+                         renderer_options=renderer_options)
     count = 0
     try:
         with tqdm(total=total, unit="frame", disable=not progress, file=sys.stderr, desc="replay") as bar:

@@ -36,7 +36,8 @@ class FrameDriver:
     latest wins (a frame the renderer had no time for is superseded) and a failing sink is logged."""
 
     def __init__(self, face, sinks=(), size=(512, 512), platform: str | None = None, stats=None,
-                 every_frame: bool = False, want_vertices: bool = False, errors: dict | None = None):
+                 every_frame: bool = False, want_vertices: bool = False, errors: dict | None = None,
+                 renderer_options: dict | None = None):
         self.face, self.sinks, self.stats, self.every_frame = face, list(sinks), stats, every_frame
         self.errors = {} if errors is None else errors  # output name -> its first failure (reported once)
         self.image_sinks = [s for s in self.sinks if IMAGE in _needs(s)]
@@ -55,7 +56,8 @@ class FrameDriver:
 
             self._worker = RenderWorker(face, size[0], size[1], self._rendered, platform=platform,
                                         merge=self._merge, nice=RENDER_NICE if self.servo_sinks else 0,
-                                        on_superseded=stats.frame_superseded if stats is not None else None)
+                                        on_superseded=stats.frame_superseded if stats is not None else None,
+                                        **(renderer_options or {}))
         self.rendered = 0
 
     # --- sampling -----------------------------------------------------------------------------
