@@ -83,7 +83,10 @@ def naive_point(kind, m, p, a, unit):
         rel = _sub(p, ac)
         q, lateral = _dot(rel, u), abs(_dot(rel, across) / la)
         lam, delta, n = q / l, m["length"] / l, m["strength"]
-        if lam < 0 or lam > delta or lateral > m["width"] / 2:
+        across = [c / la for c in across]
+        normal = [u[1] * across[2] - u[2] * across[1], u[2] * across[0] - u[0] * across[2],
+                  u[0] * across[1] - u[1] * across[0]]
+        if lam < 0 or lam > delta or lateral > m["width"] / 2 or abs(_dot(rel, normal)) > 1.5 * m["width"] / 2:
             return [0.0, 0.0, 0.0]
         if lam <= 1:
             d = math.cos((1 - lam ** n) * math.pi / 2)
@@ -94,6 +97,8 @@ def naive_point(kind, m, p, a, unit):
     rel = _sub(p, m["centre"])
     x, y = _dot(rel, ex), _dot(rel, ey)
     lx, ly = m["semi_major"], m["semi_minor"]
+    if abs(_dot(rel, nz)) > 1.5 * lx:  # planar muscles act near their plane only (docs/model.md)
+        return [0.0, 0.0, 0.0]
     rho = math.sqrt((x / lx) ** 2 + (y / ly) ** 2)
     if kind == "sphincter_mouth":
         f = 1 - rho
@@ -121,10 +126,13 @@ def naive_frame(deformer, a, jaw):
     params = [{k: (v.tolist() if isinstance(v, np.ndarray) else [x.tolist() for x in v] if isinstance(v, list) else v)
                for k, v in m.params.items()} for m in rig.muscles]
     rest = deformer.rest.tolist()
+    rigid = set(deformer._rigid.tolist())  # teeth, tongue: no muscle moves them
     out = []
-    for p in rest:
+    for vi, p in enumerate(rest):
         q = list(p)
         for m, prm, value in zip(rig.muscles, params, a):
+            if vi in rigid:
+                break
             if value and m.type != "eyelid":  # eyelids turn, they are not in the linear sum
                 d = naive_point(m.type, prm, p, value, rig.unit)
                 q = [q[i] + d[i] for i in range(3)]
