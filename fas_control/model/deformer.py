@@ -89,6 +89,7 @@ class Deformer:
         self.sides = {m.name: m.side for m in self.rig.muscles}
         self._index = {name: i for i, name in enumerate(self.muscle_names)}
         self._rigid = rigid_vertices(face)
+        self._linear = np.array([m.type not in _TURNED for m in self.rig.muscles], dtype=bool)
         self._setup_jaw()
         self._setup_eyelids()
         if combine in ("sum", "average"):
@@ -239,11 +240,11 @@ class Deformer:
     def _sum(self, a, jaw):
         """rest + basis @ a, then the weighted jaw rotation on the jaw rows only: O(non-zeros)."""
         out = self._rest_flat.copy()
-        active = bool(a.any())
+        active = bool(a[self._linear].any())  # a blink alone skips the sparse product
         if active:
             _add_product(self.basis, a, out)
-            if self._eyelids:
-                self._turn_lids(out.reshape(-1, 3), a)
+        if self._eyelids and a.any():
+            self._turn_lids(out.reshape(-1, 3), a)
         if self.rig.jaw is not None and (active or jaw != 0.0) and len(self._jaw_index):
             p = self._jaw_rest_t.copy()
             if active:
