@@ -82,6 +82,7 @@ class Problems:
 
     def __init__(self, path):
         self.path, self.lines, self.count = path, [], 0
+        self.read = 0  # records parsed (by parse_items)
 
     def __call__(self, line: str) -> None:
         self.count += 1
@@ -93,6 +94,9 @@ class Problems:
         return self.lines + ([f"{self.path}: ... and {more} more records skipped"] if more > 0 else [])
 
 
+_decode = json.JSONDecoder().decode  # json.loads on bytes would detect the encoding for every line
+
+
 def parse_items(lines, path, start_ns: int, bad):
     """ControlEvents and record dicts (start, frame, action, end, unknown types) in file order from
     a take's lines after the header; a record that fails its checks is skipped and passed to `bad`."""
@@ -102,7 +106,7 @@ def parse_items(lines, path, start_ns: int, bad):
         try:
             if len(line) > MAX_LINE:
                 raise ValueError(f"a record of {len(line)} bytes (at most {MAX_LINE})")
-            rec = json.loads(line)
+            rec = _decode(line.decode("utf-8"))
             if not isinstance(rec, dict):
                 raise ValueError("not a JSON object")
         except RecursionError:
@@ -116,11 +120,14 @@ def parse_items(lines, path, start_ns: int, bad):
                 bad(f"{path}:{number}: corrupted record skipped ({_short(exc)})")
             continue
         kind = rec.get("type")
+        bad.read += 1
         if kind == EVENT:
             try:
-                yield event_from_record(rec, start_ns)
+                event = event_from_record(rec, start_ns)
             except (KeyError, TypeError, ValueError) as exc:
                 bad(f"{path}:{number}: event record skipped: {_short(exc)}")
+                continue
+            yield event
         elif kind == HEADER:
             bad(f"{path}:{number}: a second header record ignored")
         else:

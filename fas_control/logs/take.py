@@ -173,14 +173,12 @@ class TakeFile(_Streaming):
 
         bad = Problems(self.path)
         _, lines = read_header(self.path, [])  # its problems were noted when the take was opened
-        count = 0
         try:
-            for item in stop_after(parse_items(lines, self.path, self.start_ns, bad), until_ns):
-                count += 1
-                yield item
+            items = parse_items(lines, self.path, self.start_ns, bad)
+            yield from (items if until_ns is None else stop_after(items, until_ns))
         finally:
-            if count >= self._furthest:
-                self._furthest, self._bad = count, bad
+            if bad.read >= self._furthest:
+                self._furthest, self._bad = bad.read, bad
             close = getattr(lines, "close", None)
             if close is not None:
                 close()
