@@ -53,10 +53,12 @@ def replay(open_fn, path, **window) -> int:
 
 
 def measure(open_fn, path, **window) -> tuple[float, float, int]:
-    """(peak MiB, seconds, events fed) for one replay: timed without tracemalloc, then traced."""
-    start = time.perf_counter()
-    fed = replay(open_fn, path, **window)
-    seconds = time.perf_counter() - start
+    """(peak MiB, best seconds of 3, events fed) for one replay: timed without tracemalloc, then traced."""
+    seconds = float("inf")
+    for _ in range(3):  # best of three: a busy neighbour only ever adds time
+        start = time.perf_counter()
+        fed = replay(open_fn, path, **window)
+        seconds = min(seconds, time.perf_counter() - start)
     tracemalloc.start()
     replay(open_fn, path, **window)
     _, peak = tracemalloc.get_traced_memory()
