@@ -79,18 +79,18 @@ def test_live_take_replays_to_the_same_face(tmp_path, jack_server):
     rest = session.pipeline.deformer.deform({}, 0.0)
     assert any(not np.array_equal(v, rest) for v in live_frames.values()), "the face never moved"
 
-    # replay lays the live frames on the 30 fps grid: grid frame j shows the newest live frame
-    # computed before frame j + 1's time, bit for bit
+    # replay lays the live frames on the 30 fps grid: live frame k in slot k (an onset frame that
+    # started early stays in its slot), grid frame j shows the newest live frame with k <= j, bit for bit
     replay, _ = build_pipeline(take)
     replayed = list(replay_frames(take, replay, 30))
-    times = sorted(live_frames)
-    assert len(replayed) >= len(times) - 2
-    period = 1_000_000_000 // 30
+    k_of = {m.t_ns: m.k for m in take.frame_marks()}
+    frames_by_k = sorted((k_of[t], t) for t in live_frames)
+    assert len(replayed) >= len(frames_by_k) - 2
     for j, t, vertices in replayed:
-        newest = max(lt for lt in times if lt < t + period)
+        newest = max(lt for k, lt in frames_by_k if k <= j)
         assert np.array_equal(vertices, live_frames[newest]), f"replayed frame {j} differs from the live face"
-    shown = {lt for _, t, _ in replayed for lt in [max(x for x in times if x < t + period)]}
-    assert len(shown) >= len(times) - 2, "live frames missing from the replay"
+    shown = {max(lt for k, lt in frames_by_k if k <= j) for j, _, _ in replayed}
+    assert len(shown) == len(frames_by_k), "live frames missing from the replay"
 
     again, _ = build_pipeline(take)
     twice = list(replay_frames(take, again, 30))

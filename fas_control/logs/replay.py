@@ -223,22 +223,32 @@ def replay_frames(take: Take, pipeline, fps: float, from_s=None, to_s=None, spee
 
 
 def _marked_frames(take: Take, pipeline, fps: float, origin: int, first_ns, end_ns: int):
-    """The live loop's own frames laid on the fps grid from `origin`: grid frame j shows the newest
-    live frame computed before frame j + 1's time. A frame the live loop skipped repeats the one
-    before; when an onset started a frame early (docs/live.md) the grid keeps the take's timing."""
+    """The live loop's own frames laid on the fps grid from `origin`: live frame k sits in grid slot
+    k (an onset frame that started early stays in its own slot, docs/live.md), so grid frame j
+    shows the newest live frame with k <= j. A frame the live loop skipped repeats the one before.
+    (A take from before that rule, whose early frames restarted the grid, is laid by time.)"""
     from fas_control.pipeline import FrameMark, frame_time, frames_from_marks
 
     items = (it for it in take.marked_items(end_ns) if not (isinstance(it, FrameMark) and it.t_ns > end_ns))
     j, current = None, None
-    for _, t, vertices in frames_from_marks(items, pipeline, first_ns):
+    for k, t, vertices in frames_from_marks(items, pipeline, first_ns):
+        slot = _frame_slot(origin, k, t, fps, frame_time)
         if j is None:
-            j = _slot(origin, t, fps, frame_time)
-        while frame_time(origin, j + 1, fps) <= t:  # slot j is complete: its newest frame is `current`
+            j = slot
+        while j < slot:  # slot j is complete: its newest frame is `current`
             yield j, frame_time(origin, j, fps), current
             j += 1
         current = vertices
     if current is not None:
         yield j, frame_time(origin, j, fps), current
+
+
+def _frame_slot(origin: int, k: int, t_ns: int, fps: float, frame_time) -> int:
+    """Live frame k's grid slot: k when its time lies in (frame k-1, frame k] of the grid from origin
+    (always, for takes whose early starts keep the grid), else the slot that holds its time."""
+    if t_ns <= frame_time(origin, k, fps) and (k == 0 or t_ns > frame_time(origin, k - 1, fps)):
+        return k
+    return _slot(origin, t_ns, fps, frame_time)
 
 
 def _slot(origin: int, t_ns: int, fps: float, frame_time) -> int:
@@ -255,11 +265,12 @@ def frame_count(take: Take, fps: float, from_s=None, to_s=None, speed=1.0, exact
         first = last = None  # the first and last frame mark in the window, streamed
         for m in take.marked_items(end_ns):
             if isinstance(m, FrameMark) and (first_ns is None or m.t_ns >= first_ns) and m.t_ns <= end_ns:
-                first = m.t_ns if first is None else first
-                last = m.t_ns
+                first = m if first is None else first
+                last = m
         if first is None:
             return 0
-        return _slot(origin, last, fps, frame_time) - _slot(origin, first, fps, frame_time) + 1
+        return (_frame_slot(origin, last.k, last.t_ns, fps, frame_time)
+                - _frame_slot(origin, first.k, first.t_ns, fps, frame_time) + 1)
     k_end = _first_k_at(origin, end_ns, fps, frame_time)
     k_first = 0 if first_ns is None else _first_k_at(origin, first_ns, fps, frame_time)
     return max(0, k_end - k_first + 1)
