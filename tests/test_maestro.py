@@ -119,7 +119,7 @@ def test_live_take_replays_to_the_same_command_stream_bit_for_bit(tmp_path):
     try:
         live_frames = {}
         session, bank, mapping = session_for(tmp_path, box, twin, arm=True,
-                                             frame_taps=[lambda k, t, v: live_frames.__setitem__(t, v.copy())])
+                                             frame_taps=[lambda k, t, v: live_frames.__setitem__(k, v.copy())])
         thread, _ = run_in_thread(session)
         wait_connected(session)
         perform(box, sweep())
@@ -138,11 +138,10 @@ def test_live_take_replays_to_the_same_command_stream_bit_for_bit(tmp_path):
         from fas_control.logs.replay import build_pipeline, replay_frames
 
         replayed, _ = build_pipeline(take)
-        times = sorted(live_frames)
-        period = 1_000_000_000 // 60
+        ks = sorted(live_frames)
         compared = 0
-        for _, t, vertices in replay_frames(take, replayed, 60.0):  # grid frame j: the newest live frame before j + 1
-            newest = max((lt for lt in times if lt < t + period), default=None)
+        for j, _, vertices in replay_frames(take, replayed, 60.0):  # grid slot j: the newest live frame k <= j
+            newest = max((k for k in ks if k <= j), default=None)
             if newest is not None:
                 np.testing.assert_array_equal(vertices, live_frames[newest])
                 compared += 1

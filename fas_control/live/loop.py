@@ -136,12 +136,14 @@ class LiveSession:
         """Events that arrived by the deadline, in arrival order; later ones wait for the next frame."""
         return self._buffer.take(deadline_ns)
 
-    def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, driver) -> int | None:
+    def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, driver,
+                        slot_start: int | None = None) -> int | None:
         """Wait for the frame's deadline and return its time (None when stopped).
 
         Early start: input that arrives while the face is at rest (no input in the last frame
         period) and the renderer is idle starts the frame at once, so an onset shows after one
-        render, not after up to a frame period more; the deadline grid stays (rate <= fps).
+        render, not after up to a frame period more; the deadline grid stays (rate <= fps): an
+        early start never leaves its own slot (after `slot_start`, the previous frame's grid time).
         With actuators, events are applied as they arrive and the actuators follow at once, and
         servo frames go out on their own grid while the loop waits.
         """
@@ -161,7 +163,7 @@ class LiveSession:
                     self._actuate(time.monotonic_ns(), "step")
             waiting = bool(self._buffer) or bool(self._early)
             onset = self.early_start and waiting and now - last_input_frame_ns >= period_ns
-            if onset and driver.idle:
+            if onset and driver.idle and (slot_start is None or now > slot_start):
                 return now
             wait_ns = deadline - now
             if self._servo_next is not None:
@@ -302,7 +304,8 @@ class LiveSession:
                     break
                 now = time.monotonic_ns()
                 if now < deadline:
-                    start = self._wait_for_frame(deadline, last_input_frame, period_ns, driver)
+                    start = self._wait_for_frame(deadline, last_input_frame, period_ns, driver,
+                                                 frame_time(t0, k - 1, self.fps) if k else None)
                     if start is None:
                         break
                     if start < deadline:  # early start: this frame moves ahead within its slot; the
