@@ -357,7 +357,7 @@ def _muscle(raw, index, lines: _Lines, check: _Checker, seen: set):
             check.error(at("semi_minor"), where("semi_minor"), f"must not exceed semi_major ({lx:g})")
     margin = DEFAULT_MARGIN
     if "margin" in raw:
-        margin = check.number(raw["margin"], at("margin"), where("margin"), 0, 0.5, True, False) or DEFAULT_MARGIN
+        margin = check.number(raw["margin"], at("margin"), where("margin"), 0, 1.0, True, False) or DEFAULT_MARGIN
     if len(check.errors) > n_errors:
         return None
     return Muscle(name, mtype, side, params, margin, start, {k: at(k) for k in raw})
