@@ -75,6 +75,18 @@ def test_every_au_and_preset_has_no_flip_and_no_crossing(default_rows):
     assert sum(p.flipped for _, _, p in default_rows) > 0      # the paper variant does fold (the baseline)
 
 
+# Regression ceilings (degrees, default face at RESOLUTION) for the cases whose creases were
+# brought down (frontalis sheet tapers over the whole half width, orbital tail behind the eye
+# corner); the target stays TARGET: these only stop a regression.
+CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "happiness": 33.0, "sadness": 27.0, "fear": 25.0}
+
+
+def test_brought_down_creases_stay_down(default_rows):
+    worst = {label: smooth.crease for label, smooth, _ in default_rows}
+    for label, ceiling in CREASE_CEILINGS.items():
+        assert worst[label] < ceiling, f"{label}: worst new crease {worst[label]:.1f} >= {ceiling} degrees"
+
+
 # The seams issue 10 names, each driven as hard as the old AUs drove it.
 SEAM_CASES = {
     "mouth inner ring (AU23)": ({"orbicularis_oris": 1.0}, 0.0),
