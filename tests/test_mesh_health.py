@@ -114,3 +114,14 @@ def test_bench_runs_on_waters(waters_dir):
     face, rows, notes = _bench().evaluate(f"waters:{waters_dir}", None, n_random=2, aus=[12, 43], presets=["happiness"])
     assert [r[0] for r in rows][:3] == ["AU12", "AU43", "happiness"]
     assert all(r[1].flipped == 0 for r in rows)
+
+
+def test_the_neck_end_stays_when_the_jaw_opens_wide():
+    """The jaw weight fades out above the neck's open end: at jaw 4.0 the bottom 1.5 of the neck
+    stays within 0.05 (it moved 0.55-1.75 there before, a step under the head)."""
+    for resolution in (RESOLUTION, 30000):
+        face, rig = load_face("default", resolution=resolution)
+        moved = np.linalg.norm(Deformer(face, rig).deform({}, 4.0) - face.vertices, axis=1)
+        low = face.vertices[:, 1] < face.vertices[:, 1].min() + 1.5
+        assert moved[low].max() < 0.05, f"{resolution}: the neck's end moves {moved[low].max():.3f}"
+        assert moved.max() > 2.0                                   # the chin does move

@@ -132,8 +132,28 @@ def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fa
     else:
         dist = np.full(len(index), np.inf)
     w = np.asarray(weight, dtype=np.float64) * smootherstep(1.0 - dist / fade)
+    if floor is not None:
+        w = w * _above_open_end(points, faces, p, up, np.asarray(floor) @ up)
     keep = w > 0
     return index[keep], w[keep]
+
+
+NECK_CLEAR = 1.0   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
+NECK_RAMP = 2.0    # ... and rises (C2) to full over this height
+
+
+def _above_open_end(points, faces, p, up, floor_height):
+    """S((h - top - NECK_CLEAR) / NECK_RAMP) for the points p: h their height, top the highest vertex of
+    the skin's open boundary below the floor (the neck's end), so the neck's end never moves with the
+    jaw; 1 where the skin has no open end below the floor."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    ends = np.unique(unique[counts == 1])
+    heights = points[ends] @ up if len(ends) else np.zeros(0)
+    heights = heights[heights < floor_height]
+    if not len(heights):
+        return np.ones(len(p))
+    return smootherstep((p @ up - heights.max() - NECK_CLEAR) / NECK_RAMP)
 
 
 def apply_overrides(index, weight, overrides, n_vertices):
