@@ -75,6 +75,19 @@ def test_every_au_and_preset_has_no_flip_and_no_crossing(default_rows):
     assert sum(p.flipped for _, _, p in default_rows) > 0      # the paper variant does fold (the baseline)
 
 
+# Regression ceilings (degrees, default face at RESOLUTION) for the cases whose creases were
+# brought down (frontalis sheet tapers over the whole half width, tails of the orbital,
+# angular_depressor, depressor_labii and inner_labii_nasi under the skin); the target stays TARGET: these only stop a regression.
+CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 18.0, "AU16": 24.0,
+                   "happiness": 33.0, "sadness": 25.0, "fear": 24.0}
+
+
+def test_brought_down_creases_stay_down(default_rows):
+    worst = {label: smooth.crease for label, smooth, _ in default_rows}
+    for label, ceiling in CREASE_CEILINGS.items():
+        assert worst[label] < ceiling, f"{label}: worst new crease {worst[label]:.1f} >= {ceiling} degrees"
+
+
 # The seams issue 10 names, each driven as hard as the old AUs drove it.
 SEAM_CASES = {
     "mouth inner ring (AU23)": ({"orbicularis_oris": 1.0}, 0.0),
@@ -102,3 +115,14 @@ def test_bench_runs_on_waters(waters_dir):
     face, rows, notes = _bench().evaluate(f"waters:{waters_dir}", None, n_random=2, aus=[12, 43], presets=["happiness"])
     assert [r[0] for r in rows][:3] == ["AU12", "AU43", "happiness"]
     assert all(r[1].flipped == 0 for r in rows)
+
+
+def test_the_neck_end_stays_when_the_jaw_opens_wide():
+    """The jaw weight fades out above the neck's open end: at jaw 4.0 the bottom 1.5 of the neck
+    stays within 0.05 (it moved 0.55-1.75 there before, a step under the head)."""
+    for resolution in (RESOLUTION, 30000):
+        face, rig = load_face("default", resolution=resolution)
+        moved = np.linalg.norm(Deformer(face, rig).deform({}, 4.0) - face.vertices, axis=1)
+        low = face.vertices[:, 1] < face.vertices[:, 1].min() + 1.5
+        assert moved[low].max() < 0.05, f"{resolution}: the neck's end moves {moved[low].max():.3f}"
+        assert moved.max() > 2.0                                   # the chin does move
