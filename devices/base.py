@@ -22,6 +22,8 @@ SCHEME_MODULES = {
     "hid": "devices.hid",
     "serial": "devices.serial",
     "sim": "sim.specs",
+    "web": "devices.web",  # the stage's on-screen sliders (issue 13)
+    "osc": "devices.osc",  # OSC in: TouchOSC, Open Stage Control (issue 13)
 }
 _FACTORIES: dict[str, Callable[..., "DeviceReader"]] = {}
 

@@ -29,6 +29,9 @@ def add_arguments(p):
     p.add_argument("--seconds", type=numbers.seconds, help="stop after this many seconds")
     p.add_argument("--summary", metavar="FILE", help="write the take's summary as JSON")
     p.add_argument("--quiet", action="store_true", help="no status line")
+    p.add_argument("--stage", type=numbers.port, metavar="PORT", help="the stage: a control surface in the "
+                   "browser on http://127.0.0.1:PORT/ (docs/stage.md)")
+    p.add_argument("--listen", metavar="ADDR", help="serve the stage on this address too (prints an access token)")
     from fas_control.outputs.actuators import add_actuator_arguments
 
     add_actuator_arguments(p)
@@ -46,6 +49,11 @@ def run(args):
                               library_path=args.library, rig_path=args.rig)
     specs = device_specs(pipeline.mapping,
                          parse_device_args(args.device))
+    stage = None
+    if args.stage is not None:
+        from fas_control.stage.live import StageSetup
+
+        stage = StageSetup(pipeline, args.mapping, specs)  # adds the `web:` device and its bindings
     outputs = []
     session = None
     try:
@@ -68,6 +76,8 @@ def run(args):
             actuators.append(open_bank(args.actuators, pipeline, args.actuator_output))
             outputs.append(actuators[-1])  # closed with the others on a failed start
         readers = open_readers(specs)
+        if stage is not None:
+            outputs.append(stage.start(args.stage, readers, args.listen))
     except BaseException:
         for out in outputs:
             out.close()
@@ -82,6 +92,8 @@ def run(args):
                           lost_device_s=actuators[0].config.lost_device_s if actuators else None,
                           header=header, size=(args.size, args.size),
                           status_stream=None if args.quiet else sys.stderr)
+    if stage is not None:
+        stage.attach(session)
     from fas_control.live.watchdog import ShutdownWatchdog
 
     from fas_control.live.loop import PARK_TIMEOUT_S

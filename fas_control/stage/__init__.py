@@ -1,0 +1,1 @@
+"""The stage: a control surface in the browser (`fas-control live --stage PORT`), docs/stage.md."""

@@ -1,0 +1,158 @@
+// The stage page: state arrives over one WebSocket (JSON text), the face as JPEG (binary messages).
+"use strict";
+const $ = (id) => document.getElementById(id);
+let ws = null, last = null, tab = "AU", dragging = null, editing = null, faceUrl = null;
+const fmt = (v) => (v === null || v === undefined) ? "–" : Number(v).toFixed(2);
+const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;"}[c]));
+
+function connect() {
+  const proto = location.protocol === "https:" ? "wss:" : "ws:";
+  ws = new WebSocket(`${proto}//${location.host}/ws${location.search}`);
+  ws.binaryType = "blob";
+  ws.onmessage = (m) => {
+    if (typeof m.data !== "string") return showFace(m.data);
+    const msg = JSON.parse(m.data);
+    if (msg.type === "status") { last = msg; render(msg); }
+    else if (msg.type === "au" || msg.type === "saved") openEditor(msg);
+    else if (msg.type === "error") say(msg.message);
+  };
+  ws.onclose = () => { $("stats").textContent = "disconnected; reconnecting..."; setTimeout(connect, 1000); };
+}
+function send(obj) { if (ws && ws.readyState === 1) ws.send(JSON.stringify(obj)); }
+function say(text) { const d = document.createElement("div"); d.textContent = text; $("messages").prepend(d); }
+function showFace(blob) {
+  const url = URL.createObjectURL(blob);
+  $("face").src = url;
+  if (faceUrl) URL.revokeObjectURL(faceUrl);
+  faceUrl = url;
+}
+function bar(level, input, ghost) {
+  const pct = (x) => Math.max(0, Math.min(1, x)) * 100;
+  return `<div class="bar"><div class="fill" style="width:${pct(level || 0)}%"></div>` +
+    (input === null || input === undefined ? "" : `<div class="in" style="left:${pct(input)}%"></div>`) +
+    (ghost === null || ghost === undefined ? "" : `<div class="ghost" title="fader not picked up yet" style="left:${pct(ghost)}%"></div>`) + "</div>";
+}
+function light(id, on, text) { $(id).classList.toggle("on", !!on); $(id).textContent = text; }
+
+function render(s) {
+  const st = s.stats || {};
+  $("stats").textContent = `${fmt(st.fps)} fps | latency p50 ${fmt(st.latency_p50_ms)} ms p99 ${fmt(st.latency_p99_ms)} ms | ` +
+    `dropped ${(st.frames_skipped || 0) + (st.frames_superseded || 0)} | ${s.pages} page(s)`;
+  light("rec", s.rec, s.rec ? "● REC" : "REC");
+  $("recbtn").classList.toggle("on", !!s.rec);
+  $("take").textContent = s.take ? `take: ${s.take}` : "not recorded yet";
+  light("layers", s.layers.length, "layer: " + (s.layers.join(", ") || "none"));
+  const emo = Object.entries(s.emotions).filter(([, v]) => v > 0.001).map(([k, v]) => `${k} ${fmt(v)}`);
+  light("emotion", emo.length, "emotion: " + (emo.join(", ") || "none"));
+  const armed = s.armed.filter(Boolean).length;
+  light("armed", armed, s.armed.length ? `armed: ${armed}/${s.armed.length}` : "armed: no actuators");
+  $("devices").innerHTML = Object.entries(s.devices).map(([alias, d]) =>
+    `<div class="dev ${esc(d.state)}" data-alias="${esc(alias)}"><b>${esc(alias)}</b> ${esc(d.spec)}: ` +
+    `<span class="state">${esc(d.state)}</span>, ${d.events} events` +
+    (d.detail ? ` <div class="${d.state === "connected" ? "small" : "why"}">${esc(d.detail)}</div>` : "") + "</div>").join("")
+    || "<div class='small'>no devices</div>";
+  if (s.messages && s.messages.length) $("messages").innerHTML = s.messages.slice().reverse().map((m) => `<div>${esc(m)}</div>`).join("");
+  const hw = s.bindings.filter((b) => b.device !== s.stage_device);
+  $("strips").innerHTML = hw.map((b) =>
+    `<div class="strip ${b.active ? "" : "inactive"}" data-control="${esc(b.control)}">` +
+    `<span class="name" title="${esc(b.control)}">${esc(b.control)}${b.layer ? " [" + esc(b.layer) + "]" : ""}</span>` +
+    `<span class="name">&#8594; ${esc(b.target)}</span>${bar(b.level, b.input, b.ghost)}` +
+    `<span class="num">${fmt(b.output)}</span></div>`).join("") || "<div class='small'>no hardware bindings</div>";
+  $("aumeters").innerHTML = Object.entries(s.aus).map(([k, v]) => meter("AU" + k, v, 1)).join("");
+  $("musclemeters").innerHTML = Object.entries(s.muscles).map(([k, v]) => meter(k, v, 2)).join("") + meter("jaw", s.jaw, 4);
+  $("learnhint").textContent = s.learning ? `learning ${s.learning}: move a control` : "";
+  renderSliders(s);
+  const sel = $("edit-au");
+  const aus = Object.keys(s.library);
+  if (sel.options.length !== aus.length) sel.innerHTML = aus.map((n) => `<option value="${n}">AU${n} ${esc(s.library[n].name)}</option>`).join("");
+}
+function meter(name, v, top) {
+  return `<div class="meter"><span class="name">${esc(name)}</span>${bar((v || 0) / top)}<span class="num">${fmt(v)}</span></div>`;
+}
+
+function stageSliders(s) {
+  return s.bindings.filter((b) => b.device === s.stage_device && !b.target.startsWith("action:"));
+}
+function renderSliders(s) {
+  if (tab === "editor") return renderEditorSliders(s);
+  const box = $("sliders");
+  const want = stageSliders(s).filter((b) => tab === "muscle" ? (b.target.startsWith("muscle:") || b.target === "jaw")
+    : b.target.startsWith(tab === "AU" ? "AU" : "emotion:") || (tab === "AU" && /^[LR]\d/.test(b.target)));
+  const key = want.map((b) => b.id).join("|");
+  if (box.dataset.key !== key) {
+    box.dataset.key = key;
+    box.innerHTML = want.map((b) => sliderRow(b, s)).join("");
+    box.querySelectorAll("input").forEach(hook);
+    box.querySelectorAll("button.learn").forEach((btn) => btn.onclick = () => send({type: "learn", target: btn.dataset.target}));
+  }
+  updateRows(box, s);
+}
+function sliderRow(b, s) {
+  const name = b.target.startsWith("AU") && s.library[b.target.slice(2)] ? `${b.target} ${s.library[b.target.slice(2)].name}` : b.target;
+  return `<div class="slider" data-id="${esc(b.id)}"><span class="name" title="${esc(b.control)}">${esc(name)}</span>` +
+    `<input type="range" min="0" max="1" step="0.001" value="${b.input ?? 0}" data-control="${esc(b.id)}">` +
+    `<span class="num">${fmt(b.output)}</span><button class="learn" data-target="${esc(b.target)}" title="learn: click, then move a fader">learn</button></div>`;
+}
+function hook(input) {
+  input.addEventListener("pointerdown", () => dragging = input.dataset.control);
+  input.addEventListener("pointerup", () => dragging = null);
+  input.addEventListener("input", () => send({type: "set", control: input.dataset.control, value: Number(input.value)}));
+}
+function updateRows(box, s) {
+  const byId = Object.fromEntries(stageSliders(s).map((b) => [b.id, b]));
+  box.querySelectorAll(".slider").forEach((row) => {
+    const b = byId[row.dataset.id]; if (!b) return;
+    row.querySelector(".num").textContent = fmt(b.output);
+    row.classList.toggle("learning", s.learning === b.target);
+    const input = row.querySelector("input");
+    if (dragging !== b.id && b.input !== null && document.activeElement !== input) input.value = b.input;
+  });
+}
+
+// --- the AU editor: the AU's muscles and the jaw as sliders; save stores the face as that AU ---
+function openEditor(msg) {
+  editing = msg;
+  if (msg.type === "saved") say(`saved AU ${msg.au} to ${msg.path}`);
+  $("edit-save").disabled = $("edit-revert").disabled = false;
+  $("edit-info").textContent = `AU${msg.au} ${msg.name}: move its muscles and the jaw, then save (or revert).`;
+  if (!last) return;
+  const sliders = stageSliders(last);
+  for (const b of sliders) if ((b.input || 0) > 0 && !b.target.startsWith("muscle:") && b.target !== "jaw") send({type: "set", control: b.id, value: 0});
+  for (const b of sliders.filter((b) => b.target.startsWith("muscle:") || b.target === "jaw")) {
+    const name = b.target === "jaw" ? null : b.target.slice(7);
+    const v = name === null ? msg.jaw : (msg.muscles[name] || 0);
+    send({type: "set", control: b.id, value: Math.max(0, Math.min(1, (v - b.range[0]) / (b.range[1] - b.range[0])))});
+  }
+  $("edit-sliders").dataset.key = "";
+}
+function renderEditorSliders(s) {
+  const box = $("edit-sliders");
+  if (!editing) return;
+  const used = new Set(Object.keys(editing.muscles));
+  const want = stageSliders(s).filter((b) => b.target === "jaw" || b.target.startsWith("muscle:"))
+    .sort((a, b) => used.has(b.target.slice(7)) - used.has(a.target.slice(7)));
+  const key = editing.au + ":" + want.map((b) => b.id).join("|");
+  if (box.dataset.key !== key) {
+    box.dataset.key = key;
+    box.innerHTML = want.map((b) => sliderRow(b, s)).join("");
+    box.querySelectorAll("input").forEach(hook);
+    box.querySelectorAll("button.learn").forEach((btn) => btn.onclick = () => send({type: "learn", target: btn.dataset.target}));
+  }
+  updateRows(box, s);
+}
+
+document.querySelectorAll(".tabs button").forEach((btn) => btn.onclick = () => {
+  tab = btn.dataset.tab;
+  document.querySelectorAll(".tabs button").forEach((b) => b.classList.toggle("on", b === btn));
+  $("sliders").hidden = tab === "editor"; $("editor").hidden = tab !== "editor";
+  $("sliders").dataset.key = "";
+  if (last) render(last);
+});
+for (const id of ["recbtn", "resetbtn"]) {
+  const control = $(id).dataset.control;
+  $(id).onclick = () => { send({type: "set", control, value: 1}); send({type: "set", control, value: 0}); };
+}
+$("edit-open").onclick = () => send({type: "edit", au: Number($("edit-au").value)});
+$("edit-save").onclick = () => editing && send({type: "save", au: editing.au});
+$("edit-revert").onclick = () => editing && openEditor({...editing, type: "au"});
+connect();
