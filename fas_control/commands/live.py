@@ -47,13 +47,13 @@ def run(args):
 
     pipeline = Pipeline.build(args.face, mapping_path=args.mapping, resolution=args.resolution,
                               library_path=args.library, rig_path=args.rig)
-    specs = device_specs(pipeline.mapping,
-                         parse_device_args(args.device))
     stage = None
     if args.stage is not None:
         from fas_control.stage.live import StageSetup
 
-        stage = StageSetup(pipeline, args.mapping, specs)  # adds the `web:` device and its bindings
+        stage = StageSetup(pipeline, args.mapping)  # the mapping gets the `web:` device and its bindings
+    specs = device_specs(pipeline.mapping,
+                         parse_device_args(args.device))
     outputs = []
     session = None
     try:

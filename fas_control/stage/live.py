@@ -13,10 +13,9 @@ class StageSetup:
     """Before the readers open: the mapping gets the stage's bindings and the `web:` device.
     After: the server starts, hardware readers are tapped for learning; `attach(session)` last."""
 
-    def __init__(self, pipeline, mapping_path, specs: dict):
+    def __init__(self, pipeline, mapping_path):
         self.pipeline, self.mapping_path = pipeline, mapping_path
         self.text, self.alias = install(pipeline, mapping_path)
-        specs.setdefault(self.alias, "web:")
         self.server = None
         self.session = None
         self._pending = False
