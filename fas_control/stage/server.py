@@ -256,7 +256,7 @@ class StageServer(Output):
         entry = record_au(path, number, activations, jaw, muscle_names=self.pipeline.deformer.muscle_names)
         self.pipeline.reload_library()
         self.say(f"saved AU {number} ({entry.name}) to {path}; the old file is {path}.bak")
-        return {"type": "saved", **self._edit(number), "path": str(path)}
+        return {**self._edit(number), "type": "saved", "path": str(path)}
 
     def _learn(self, target) -> dict:
         from fas_control.mapping.config import parse_target

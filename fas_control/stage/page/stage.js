@@ -58,7 +58,7 @@ function render(s) {
     `<span class="name" title="${esc(b.control)}">${esc(b.control)}${b.layer ? " [" + esc(b.layer) + "]" : ""}</span>` +
     `<span class="name">&#8594; ${esc(b.target)}</span>${bar(b.level, b.input, b.ghost)}` +
     `<span class="num">${fmt(b.output)}</span></div>`).join("") || "<div class='small'>no hardware bindings</div>";
-  $("aumeters").innerHTML = Object.entries(s.aus).map(([k, v]) => meter("AU" + k, v, 1)).join("");
+  $("aumeters").innerHTML = Object.entries(s.aus).map(([k, v]) => meter(/^\d/.test(k) ? "AU" + k : k, v, 1)).join("");
   $("musclemeters").innerHTML = Object.entries(s.muscles).map(([k, v]) => meter(k, v, 2)).join("") + meter("jaw", s.jaw, 4);
   $("learnhint").textContent = s.learning ? `learning ${s.learning}: move a control` : "";
   renderSliders(s);
