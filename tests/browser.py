@@ -79,7 +79,10 @@ class Page:
     def wait(self, expression: str, timeout: float = 20.0):
         end = time.monotonic() + timeout
         while time.monotonic() < end:
-            value = self.js(expression)
+            try:
+                value = self.js(expression)
+            except RuntimeError:  # the page is still loading (an element not there yet)
+                value = None
             if value:
                 return value
             time.sleep(0.1)

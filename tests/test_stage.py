@@ -100,7 +100,11 @@ def test_snapshot_is_strict_json_before_any_frame(pipeline):
     state = snapshot(session, pipeline, "stage")
     text = json.dumps(state, allow_nan=False)
     assert strict(text)["stats"]["latency_p50_ms"] is None
-    assert state["rec"] is False and state["library"]["12"]["muscles"]
+    assert state["rec"] is False
+    from fas_control.stage.snapshot import library_message
+
+    library = strict(json.dumps(library_message(pipeline), allow_nan=False))
+    assert library["aus"]["12"]["muscles"] and "zygomatic_major_left" in library["muscle_names"]
 
 
 @pytest.fixture
@@ -150,8 +154,8 @@ def test_websocket_pushes_state_and_takes_slider_moves(server):
     from websockets.sync.client import connect
 
     with connect(f"ws://127.0.0.1:{server.address[1]}/ws") as ws:
-        first = strict(ws.recv(timeout=10))
-        assert first["type"] == "status"
+        assert strict(ws.recv(timeout=10))["type"] == "library"
+        assert strict(ws.recv(timeout=10))["type"] == "status"
         ws.send(json.dumps({"type": "set", "control": "AU12", "value": 0.4}))
         ws.send(json.dumps({"type": "set", "control": "AU12", "value": "a lot"}))
         reply = strict(ws.recv(timeout=10))

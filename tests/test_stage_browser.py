@@ -155,3 +155,44 @@ def test_three_pages_and_the_demo_devices(tmp_path, browser):
         assert pages[0].wait("document.querySelector('.dev[data-alias=faders] .state').textContent") == "connected"
     finally:
         assert live.stop() == 0, "".join(live.lines)
+
+
+def test_au_editor_saves_and_learn_binds_a_moving_fader(tmp_path, browser):
+    import shutil
+
+    library = tmp_path / "au.toml"
+    shutil.copy(ROOT / "configs" / "au" / "default.toml", library)
+    mapping = tmp_path / "demo.toml"
+    shutil.copy(ROOT / "configs" / "mappings" / "demo.toml", mapping)
+    live = Live(tmp_path, None, mapping, "--library", str(library))
+    try:
+        page = browser.open(live.url)
+        page.wait("document.querySelectorAll('#edit-au option').length > 5")
+        page.js("document.querySelector('[data-tab=editor]').click()")
+        page.js("document.querySelector('#edit-au').value = '12'; document.querySelector('#edit-open').click()")
+        page.wait("document.querySelector('#edit-sliders input[data-control=\"muscle:zygomatic_major_left\"]') !== null")
+        # the editor put AU12's muscles on the sliders: the face shows them
+        live.wait_status(lambda s: s["muscles"].get("zygomatic_major_left", 0) > 0.1)
+        set_slider(page, "muscle:zygomatic_major_left", 0.9)
+        live.wait_status(lambda s: abs(s["muscles"]["zygomatic_major_left"] - 1.8) < 0.05)
+        page.js("document.querySelector('#edit-save').click()")
+        live.wait_status(lambda s: any("saved AU 12" in m for m in s["messages"]))
+        assert (tmp_path / "au.toml.bak").exists()
+        from fas_control.facs import load_library
+
+        assert load_library(library).aus[12].muscles["zygomatic_major_left"] == pytest.approx(1.8, abs=0.05)
+        # learn: click a target's learn button, then a fader moves (the simulated box plays its script)
+        page.js("document.querySelector('[data-tab=AU]').click()")
+        page.wait("document.querySelector('button.learn[data-target=\"AU9\"]') !== null")
+        page.js("document.querySelector('button.learn[data-target=\"AU9\"]').click()")
+        status = live.wait_status(lambda s: any(m.startswith("learned ") and m.split(" -> ")[1].startswith("AU9")
+                                                for m in s["messages"]), timeout=40)
+        control = [m for m in status["messages"] if m.startswith("learned ")][-1].split()[1]
+        import tomllib
+
+        bindings = tomllib.loads(mapping.read_text())["binding"]
+        assert [b["target"] for b in bindings if b["control"] == control] == ["AU9"]
+        # not recording: the learned binding drives the face at once (its strip shows the new target)
+        live.wait_status(lambda s: any(b["control"] == control and b["target"] == "AU9" for b in s["bindings"]))
+    finally:
+        assert live.stop() == 0, "".join(live.lines)

@@ -19,10 +19,10 @@ from urllib.parse import parse_qs, urlsplit
 from fas_control.errors import FasError
 from fas_control.outputs.base import IMAGE, Output
 
-from .snapshot import snapshot
+from .snapshot import library_message, snapshot
 
 log = logging.getLogger("fas_control.stage")
-STATUS_HZ = 10.0       # page state updates per second
+STATUS_HZ = 8.0        # page state updates per second
 MAX_IMAGE_FPS = 15.0   # face pictures per second at most
 ENCODE_SHARE = 0.25    # the encoder may use at most this share of one core (it waits 3x its encode time)
 PAGE_FILES = {"/": ("index.html", "text/html; charset=utf-8"), "/index.html": ("index.html", "text/html; charset=utf-8"),
@@ -197,6 +197,7 @@ class StageServer(Output):
         if self.web is not None:
             self.web.page_opened(+1)
         try:
+            await connection.send(dumps(library_message(self.pipeline)))
             await connection.send(self._state_text())
             if self._jpeg:
                 await connection.send(self._jpeg)
@@ -255,6 +256,7 @@ class StageServer(Output):
         activations, jaw = self.pipeline.activations()
         entry = record_au(path, number, activations, jaw, muscle_names=self.pipeline.deformer.muscle_names)
         self.pipeline.reload_library()
+        self._loop.call_soon_threadsafe(self._broadcast, dumps(library_message(self.pipeline)))
         self.say(f"saved AU {number} ({entry.name}) to {path}; the old file is {path}.bak")
         return {**self._edit(number), "type": "saved", "path": str(path)}
 

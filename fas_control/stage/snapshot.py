@@ -48,17 +48,22 @@ def snapshot(session, pipeline, stage_alias: str | None, extra: dict | None = No
         "emotions": {k: float(v) for k, v in state.emotions.items()},
         "aus": {k: float(v) for k, v in state.aus.items()},
         "muscles": {k: float(v) for k, v in activations.items()},
-        "muscle_names": list(pipeline.deformer.muscle_names),
         "jaw": float(jaw),
         "armed": [bool(a.get("armed")) for a in actuators],
         "actuators": actuators,
         "bindings": binding_strips(engine) if engine is not None else [],
         "stage_device": stage_alias,
-        "library": {str(n): {"name": e.name, "muscles": dict(e.muscles), "jaw": float(e.jaw)}
-                    for n, e in sorted(library.aus.items())} if library is not None else {},
-        "library_path": str(pipeline.library_path) if pipeline.library_path else None,
-        "emotion_names": sorted(pipeline.emotions or ()),
     }
     if extra:
         data.update(extra)
     return strict_json(data)
+
+
+def library_message(pipeline) -> dict:
+    """The AU library for the editor (sent when a page connects and after a save, not every tick)."""
+    library = getattr(pipeline.resolver, "library", None)
+    return strict_json({
+        "type": "library", "path": str(pipeline.library_path) if pipeline.library_path else None,
+        "aus": {str(n): {"name": e.name, "muscles": dict(e.muscles), "jaw": float(e.jaw)}
+                for n, e in sorted(library.aus.items())} if library is not None else {},
+        "emotion_names": sorted(pipeline.emotions or ()), "muscle_names": list(pipeline.deformer.muscle_names)})

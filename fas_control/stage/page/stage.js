@@ -1,7 +1,7 @@
 // The stage page: state arrives over one WebSocket (JSON text), the face as JPEG (binary messages).
 "use strict";
 const $ = (id) => document.getElementById(id);
-let ws = null, last = null, tab = "AU", dragging = null, editing = null, faceUrl = null;
+let ws = null, last = null, library = {aus: {}}, tab = "AU", dragging = null, editing = null, faceUrl = null;
 const fmt = (v) => (v === null || v === undefined) ? "–" : Number(v).toFixed(2);
 const esc = (s) => String(s).replace(/[&<>"]/g, (c) => ({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;"}[c]));
 
@@ -12,7 +12,8 @@ function connect() {
   ws.onmessage = (m) => {
     if (typeof m.data !== "string") return showFace(m.data);
     const msg = JSON.parse(m.data);
-    if (msg.type === "status") { last = msg; render(msg); }
+    if (msg.type === "status") { msg.library = library.aus; last = msg; render(msg); }
+    else if (msg.type === "library") { library = msg; $("edit-au").innerHTML = ""; }
     else if (msg.type === "au" || msg.type === "saved") openEditor(msg);
     else if (msg.type === "error") say(msg.message);
   };
@@ -32,6 +33,7 @@ function bar(level, input, ghost) {
     (input === null || input === undefined ? "" : `<div class="in" style="left:${pct(input)}%"></div>`) +
     (ghost === null || ghost === undefined ? "" : `<div class="ghost" title="fader not picked up yet" style="left:${pct(ghost)}%"></div>`) + "</div>";
 }
+function html(id, text) { const el = $(id); if (el._html !== text) { el._html = text; el.innerHTML = text; } }
 function light(id, on, text) { $(id).classList.toggle("on", !!on); $(id).textContent = text; }
 
 function render(s) {
@@ -46,20 +48,20 @@ function render(s) {
   light("emotion", emo.length, "emotion: " + (emo.join(", ") || "none"));
   const armed = s.armed.filter(Boolean).length;
   light("armed", armed, s.armed.length ? `armed: ${armed}/${s.armed.length}` : "armed: no actuators");
-  $("devices").innerHTML = Object.entries(s.devices).map(([alias, d]) =>
+  html("devices", Object.entries(s.devices).map(([alias, d]) =>
     `<div class="dev ${esc(d.state)}" data-alias="${esc(alias)}"><b>${esc(alias)}</b> ${esc(d.spec)}: ` +
     `<span class="state">${esc(d.state)}</span>, ${d.events} events` +
     (d.detail ? ` <div class="${d.state === "connected" ? "small" : "why"}">${esc(d.detail)}</div>` : "") + "</div>").join("")
-    || "<div class='small'>no devices</div>";
-  if (s.messages && s.messages.length) $("messages").innerHTML = s.messages.slice().reverse().map((m) => `<div>${esc(m)}</div>`).join("");
+    || "<div class='small'>no devices</div>");
+  if (s.messages && s.messages.length) html("messages", s.messages.slice().reverse().map((m) => `<div>${esc(m)}</div>`).join(""));
   const hw = s.bindings.filter((b) => b.device !== s.stage_device);
-  $("strips").innerHTML = hw.map((b) =>
+  html("strips", hw.map((b) =>
     `<div class="strip ${b.active ? "" : "inactive"}" data-control="${esc(b.control)}">` +
     `<span class="name" title="${esc(b.control)}">${esc(b.control)}${b.layer ? " [" + esc(b.layer) + "]" : ""}</span>` +
     `<span class="name">&#8594; ${esc(b.target)}</span>${bar(b.level, b.input, b.ghost)}` +
-    `<span class="num">${fmt(b.output)}</span></div>`).join("") || "<div class='small'>no hardware bindings</div>";
-  $("aumeters").innerHTML = Object.entries(s.aus).map(([k, v]) => meter(/^\d/.test(k) ? "AU" + k : k, v, 1)).join("");
-  $("musclemeters").innerHTML = Object.entries(s.muscles).map(([k, v]) => meter(k, v, 2)).join("") + meter("jaw", s.jaw, 4);
+    `<span class="num">${fmt(b.output)}</span></div>`).join("") || "<div class='small'>no hardware bindings</div>");
+  html("aumeters", Object.entries(s.aus).map(([k, v]) => meter(/^\d/.test(k) ? "AU" + k : k, v, 1)).join(""));
+  html("musclemeters", Object.entries(s.muscles).map(([k, v]) => meter(k, v, 2)).join("") + meter("jaw", s.jaw, 4));
   $("learnhint").textContent = s.learning ? `learning ${s.learning}: move a control` : "";
   renderSliders(s);
   const sel = $("edit-au");
