@@ -57,12 +57,13 @@ def one_run(stage: bool, seconds: float, size: int, resolution, use_browser: boo
             pages = [browser.open(server.url) for _ in range(3)]
             for page in pages:
                 page.wait("document.querySelector('#stats').textContent.includes('fps')", timeout=60)
+            time.sleep(2.0)  # the browser settles after loading three pages
         else:
             clients = [_client(server.url) for _ in range(3)]
     result = {}
     runner = threading.Thread(target=lambda: result.update(summary=session.run(duration_s=seconds + 1.0)))
     runner.start()
-    time.sleep(1.0)  # warm up: the first frames are not measured
+    time.sleep(1.5)  # warm up: the first frames are not measured
     session.stats.__init__()
     start, j = time.monotonic(), 0
     while time.monotonic() - start < seconds:

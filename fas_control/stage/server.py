@@ -24,6 +24,7 @@ from .snapshot import library_message, snapshot
 log = logging.getLogger("fas_control.stage")
 STATUS_HZ = 8.0        # page state updates per second
 MAX_IMAGE_FPS = 15.0   # face pictures per second at most
+MIN_IMAGE_FPS = 2.0    # ... and at least, however busy the machine
 ENCODE_SHARE = 0.25    # the encoder may use at most this share of one core (it waits 3x its encode time)
 PAGE_FILES = {"/": ("index.html", "text/html; charset=utf-8"), "/index.html": ("index.html", "text/html; charset=utf-8"),
               "/stage.js": ("stage.js", "text/javascript; charset=utf-8"), "/stage.css": ("stage.css", "text/css; charset=utf-8")}
@@ -55,6 +56,8 @@ class StageServer(Output):
         self.messages: list[str] = []  # the last few things the page should tell (saved, learned, errors)
         self.learning: dict | None = None  # {"target": ..., "detector": MoveDetector}
         self.images_sent = 0
+        self.rate = self.max_fps  # pictures per second now (_affordable_fps)
+        self._missed = 0
         self._image = None
         self._image_seq = 0
         self._next_encode = 0.0
@@ -103,12 +106,26 @@ class StageServer(Output):
             buf = io.BytesIO()
             Image.fromarray(image).save(buf, format="JPEG", quality=self.quality)
             took = time.monotonic() - start
-            self._next_encode = start + max(1.0 / self.max_fps, took / ENCODE_SHARE)
+            self._next_encode = start + max(1.0 / self._affordable_fps(), took / ENCODE_SHARE)
             self._jpeg = buf.getvalue()
             try:
                 self._loop.call_soon_threadsafe(self._broadcast, self._jpeg)
             except RuntimeError:  # the loop is closed: shutting down
                 return
+
+    def _affordable_fps(self) -> float:
+        """The picture rate the show can afford: it drops fast while the live loop misses or supersedes
+        frames, and creeps back up to max_fps while the loop keeps up."""
+        stats = getattr(self.session, "stats", None)
+        if stats is None:
+            return self.rate
+        missed = stats.frames_skipped + stats.frames_superseded
+        if missed > self._missed:
+            self.rate = max(MIN_IMAGE_FPS, self.rate * 0.7)
+        else:
+            self.rate = min(self.max_fps, self.rate + 0.25)
+        self._missed = missed
+        return self.rate
 
     def _broadcast(self, message) -> None:
         import websockets
