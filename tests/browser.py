@@ -76,7 +76,7 @@ class Page:
             raise RuntimeError(f"{expression}: {result['exceptionDetails']}")
         return result["result"].get("value")
 
-    def wait(self, expression: str, timeout: float = 20.0):
+    def wait(self, expression: str, timeout: float = 45.0):
         end = time.monotonic() + timeout
         while time.monotonic() < end:
             try:

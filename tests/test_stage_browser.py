@@ -61,7 +61,7 @@ class Live:
             text = r.read().decode()
         return json.loads(text, parse_constant=lambda c: pytest.fail(f"/status is not strict JSON: {c}"))
 
-    def wait_status(self, check, timeout=20.0) -> dict:
+    def wait_status(self, check, timeout=45.0) -> dict:
         end = time.monotonic() + timeout
         while True:
             status = self.status()

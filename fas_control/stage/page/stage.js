@@ -27,11 +27,9 @@ function showFace(blob) {
   if (faceUrl) URL.revokeObjectURL(faceUrl);
   faceUrl = url;
 }
-function bar(level, input, ghost) {
-  const pct = (x) => Math.max(0, Math.min(1, x)) * 100;
-  return `<div class="bar"><div class="fill" style="width:${pct(level || 0)}%"></div>` +
-    (input === null || input === undefined ? "" : `<div class="in" style="left:${pct(input)}%"></div>`) +
-    (ghost === null || ghost === undefined ? "" : `<div class="ghost" title="fader not picked up yet" style="left:${pct(ghost)}%"></div>`) + "</div>";
+function bar() {
+  return `<div class="bar"><div class="fill"></div><div class="in" hidden></div>` +
+    `<div class="ghost" title="fader not picked up yet" hidden></div></div>`;
 }
 function html(id, text) { const el = $(id); if (el._html !== text) { el._html = text; el.innerHTML = text; } }
 function light(id, on, text) { $(id).classList.toggle("on", !!on); $(id).textContent = text; }
@@ -55,21 +53,38 @@ function render(s) {
     || "<div class='small'>no devices</div>");
   if (s.messages && s.messages.length) html("messages", s.messages.slice().reverse().map((m) => `<div>${esc(m)}</div>`).join(""));
   const hw = s.bindings.filter((b) => b.device !== s.stage_device);
-  html("strips", hw.map((b) =>
+  rows("strips", hw.map((b) => b.control + "|" + b.active), () => hw.map((b) =>
     `<div class="strip ${b.active ? "" : "inactive"}" data-control="${esc(b.control)}">` +
     `<span class="name" title="${esc(b.control)}">${esc(b.control)}${b.layer ? " [" + esc(b.layer) + "]" : ""}</span>` +
-    `<span class="name">&#8594; ${esc(b.target)}</span>${bar(b.level, b.input, b.ghost)}` +
-    `<span class="num">${fmt(b.output)}</span></div>`).join("") || "<div class='small'>no hardware bindings</div>");
-  html("aumeters", Object.entries(s.aus).map(([k, v]) => meter(/^\d/.test(k) ? "AU" + k : k, v, 1)).join(""));
-  html("musclemeters", Object.entries(s.muscles).map(([k, v]) => meter(k, v, 2)).join("") + meter("jaw", s.jaw, 4));
+    `<span class="name">&#8594; ${esc(b.target)}</span>${bar()}<span class="num"></span></div>`).join("")
+    || "<div class='small'>no hardware bindings</div>", hw.map((b) => [b.level, b.input, b.ghost, b.output]));
+  const auList = Object.entries(s.aus), muscles = Object.entries(s.muscles).concat([["jaw", s.jaw]]);
+  rows("aumeters", auList.map(([k]) => k), () => auList.map(([k]) => meter(/^\d/.test(k) ? "AU" + k : k)).join(""),
+    auList.map(([, v]) => [v, null, null, v]));
+  rows("musclemeters", muscles.map(([k]) => k), () => muscles.map(([k]) => meter(k)).join(""),
+    muscles.map(([k, v]) => [v / (k === "jaw" ? 4 : 2), null, null, v]));
   $("learnhint").textContent = s.learning ? `learning ${s.learning}: move a control` : "";
   renderSliders(s);
   const sel = $("edit-au");
   const aus = Object.keys(s.library);
   if (sel.options.length !== aus.length) sel.innerHTML = aus.map((n) => `<option value="${n}">AU${n} ${esc(s.library[n].name)}</option>`).join("");
 }
-function meter(name, v, top) {
-  return `<div class="meter"><span class="name">${esc(name)}</span>${bar((v || 0) / top)}<span class="num">${fmt(v)}</span></div>`;
+function meter(name) {
+  return `<div class="meter"><span class="name">${esc(name)}</span>${bar()}<span class="num"></span></div>`;
+}
+// A list of bars: built once per set of names, then only their widths and numbers change (cheap for the browser).
+function rows(id, names, build, values) {
+  const box = $(id), key = names.join("\n");
+  if (box._key !== key) { box._key = key; box.innerHTML = build(); box._rows = [...box.children]; }
+  const pct = (x) => (Math.max(0, Math.min(1, x || 0)) * 100) + "%";
+  values.forEach(([level, input, ghost, number], i) => {
+    const row = box._rows[i]; if (!row) return;
+    row.querySelector(".fill").style.width = pct(level);
+    const tick = row.querySelector(".in"), dia = row.querySelector(".ghost");
+    tick.hidden = input === null || input === undefined; if (!tick.hidden) tick.style.left = pct(input);
+    dia.hidden = ghost === null || ghost === undefined; if (!dia.hidden) dia.style.left = pct(ghost);
+    const text = fmt(number), num = row.querySelector(".num"); if (num.textContent !== text) num.textContent = text;
+  });
 }
 
 function stageSliders(s) {
