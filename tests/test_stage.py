@@ -223,3 +223,19 @@ def test_images_are_encoded_only_for_open_pages_and_rate_limited(server):
                 break
             assert time.monotonic() < end
     assert 1 <= server.images_sent <= 0.6 * server.max_fps + 2  # ~0.6 s of frames at most max_fps
+
+
+def test_listen_on_another_address_prints_a_token_and_requires_it(tmp_path):
+    from tests.test_stage_browser import NO_DEVICES, Live
+
+    live = Live(tmp_path, NO_DEVICES, None, "--listen", "127.0.0.2")
+    try:
+        assert live.url.startswith("http://127.0.0.2:") and "?token=" in live.url
+        assert any("access token" in line for line in live.lines)
+        with pytest.raises(urllib.error.HTTPError) as err:
+            get(live.base + "status")
+        assert err.value.code == 403
+        err.value.close()
+        assert live.status()["stage_device"] == "stage"  # with the token
+    finally:
+        assert live.stop() == 0, "".join(live.lines)

@@ -30,9 +30,10 @@ class StageSetup:
         for alias, reader in list(readers.items()):
             if alias != self.alias:
                 readers[alias] = TappedReader(reader, self.server)
-        print(f"stage: {self.server.url}", file=sys.stderr)
         if token:
-            print(f"stage: listening on {host}: open it with the access token above (?token={token})", file=sys.stderr)
+            print(f"stage: serving {host} too: access token {token} (every request needs ?token=...; "
+                  f"the address below has it)", file=sys.stderr)
+        print(f"stage: {self.server.url}", file=sys.stderr)
         return self.server
 
     def attach(self, session) -> None:

@@ -24,6 +24,7 @@ from .snapshot import library_message, snapshot
 log = logging.getLogger("fas_control.stage")
 STATUS_HZ = 8.0        # page state updates per second
 MAX_IMAGE_FPS = 15.0   # face pictures per second at most
+CLOSE_TIMEOUT_S = 0.5  # closing the server waits this long for pages at most
 MIN_IMAGE_FPS = 2.0    # ... and at least, however busy the machine
 ENCODE_SHARE = 0.25    # the encoder may use at most this share of one core (it waits 3x its encode time)
 PAGE_FILES = {"/": ("index.html", "text/html; charset=utf-8"), "/index.html": ("index.html", "text/html; charset=utf-8"),
@@ -166,13 +167,19 @@ class StageServer(Output):
     async def _main(self, port: int) -> None:
         from websockets.asyncio.server import serve
 
-        async with serve(self._client, self.host, port, process_request=self._http, max_size=2**16) as server:
-            self.address = server.sockets[0].getsockname()[:2]
-            self._stop_future = self._loop.create_future()
-            self._started.set()
-            ticker = asyncio.ensure_future(self._tick())
-            await self._stop_future
-            ticker.cancel()
+        server = await serve(self._client, self.host, port, process_request=self._http, max_size=2**16,
+                             close_timeout=CLOSE_TIMEOUT_S, open_timeout=5.0)
+        self.address = server.sockets[0].getsockname()[:2]
+        self._stop_future = self._loop.create_future()
+        self._started.set()
+        ticker = asyncio.ensure_future(self._tick())
+        await self._stop_future
+        ticker.cancel()
+        server.close()  # pages are told goodbye; a connection that lingers does not hold the show's end
+        try:
+            await asyncio.wait_for(server.wait_closed(), CLOSE_TIMEOUT_S)
+        except (TimeoutError, asyncio.TimeoutError):
+            log.warning("stage: a page's connection did not close in %.1f s; left behind", CLOSE_TIMEOUT_S)
 
     async def _tick(self) -> None:
         while True:
@@ -316,8 +323,8 @@ class StageServer(Output):
             self._loop.call_soon_threadsafe(lambda: self._stop_future.done() or self._stop_future.set_result(None))
         except RuntimeError:
             pass
-        self._thread.join(5.0)
-        self._encoder.join(2.0)
+        self._thread.join(CLOSE_TIMEOUT_S + 0.5)
+        self._encoder.join(0.6)
 
 
 class TappedReader:
