@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 FPS = 60.0
 
 
-def one_run(stage: bool, seconds: float, size: int, resolution, use_browser: bool) -> dict:
+def one_run(stage: bool, seconds: float, size: int, resolution, use_browser: bool, nice: int = 0) -> dict:
     from devices import open_device
     from fas_control.live import LiveSession
     from fas_control.outputs.base import Output
@@ -53,7 +53,7 @@ def one_run(stage: bool, seconds: float, size: int, resolution, use_browser: boo
         if use_browser:
             from tests.browser import Browser
 
-            browser = Browser()
+            browser = Browser(nice=nice)
             pages = [browser.open(server.url) for _ in range(3)]
             for page in pages:
                 page.wait("document.querySelector('#stats').textContent.includes('fps')", timeout=60)
@@ -110,6 +110,8 @@ def main(argv=None) -> int:
     ap.add_argument("--size", type=int, default=512)
     ap.add_argument("--resolution", type=int, default=None, help="default-face vertex count")
     ap.add_argument("--clients", action="store_true", help="WebSocket clients instead of Chromium tabs")
+    ap.add_argument("--browser-nice", type=int, default=0, help="run Chromium at this nice level (a browser that "
+                    "gives way to the show, as on a machine of its own)")
     args = ap.parse_args(argv)
     from tests.browser import CHROMIUM
 
@@ -117,10 +119,12 @@ def main(argv=None) -> int:
     runs = {False: [], True: []}
     for _ in range(args.rounds):
         for stage in (False, True):
-            runs[stage].append(one_run(stage, args.seconds, args.size, args.resolution, use_browser))
+            runs[stage].append(one_run(stage, args.seconds, args.size, args.resolution, use_browser,
+                                       args.browser_nice))
     med = {s: {k: statistics.median(r[k] for r in rs) for k in ("fps", "p50", "p99", "images")} for s, rs in runs.items()}
     h, s = med[False], med[True]
-    who = "3 Chromium tabs" if use_browser else "3 WebSocket clients"
+    who = ("3 Chromium tabs" + (f" (nice {args.browser_nice})" if args.browser_nice else "")
+           if use_browser else "3 WebSocket clients")
     print(f"stage bench: {runs[False][0]['vertices']} vertices, {args.size} px, {FPS:.0f} fps target, "
           f"fader at 100 Hz, {args.rounds} x {args.seconds:.0f} s each (medians)")
     print(f"{'':28}{'fps':>8}{'lat p50 ms':>12}{'lat p99 ms':>12}{'images/s':>10}")

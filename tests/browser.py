@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import base64
 import json
+import os
 import shutil
 import subprocess
 import tempfile
@@ -16,12 +17,13 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 class Browser:
     """One headless Chromium; `open(url)` gives a Page (one tab)."""
 
-    def __init__(self):
+    def __init__(self, nice: int = 0):
         self.profile = tempfile.mkdtemp(prefix="fas-chromium-")
         self.proc = subprocess.Popen(
             [CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--no-first-run", "--mute-audio",
              "--remote-debugging-port=0", f"--user-data-dir={self.profile}", "--window-size=1400,1000",
-             "about:blank"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+             "about:blank"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            preexec_fn=(lambda: os.nice(nice)) if nice else None)
         port_file = Path(self.profile) / "DevToolsActivePort"
         end = time.monotonic() + 30
         while not port_file.exists() or not port_file.read_text().strip():

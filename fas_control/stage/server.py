@@ -22,8 +22,8 @@ from fas_control.outputs.base import IMAGE, Output
 from .snapshot import library_message, snapshot
 
 log = logging.getLogger("fas_control.stage")
-STATUS_HZ = 8.0        # page state updates per second
-MAX_IMAGE_FPS = 15.0   # face pictures per second at most
+STATUS_HZ = 5.0       # page state updates per second
+MAX_IMAGE_FPS = 10.0   # face pictures per second at most
 CLOSE_TIMEOUT_S = 0.5  # closing the server waits this long for pages at most
 MIN_IMAGE_FPS = 2.0    # ... and at least, however busy the machine
 ENCODE_SHARE = 0.25    # the encoder may use at most this share of one core (it waits 3x its encode time)
