@@ -25,7 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 FPS = 60.0
 
 
-def one_run(stage: bool, seconds: float, size: int, resolution, use_browser: bool, nice: int = 0) -> dict:
+def one_run(stage: bool, seconds: float, size: int, resolution, use_browser: bool, nice: int = 0,
+            max_fps: float | None = None) -> dict:
     from devices import open_device
     from fas_control.live import LiveSession
     from fas_control.outputs.base import Output
@@ -43,7 +44,7 @@ def one_run(stage: bool, seconds: float, size: int, resolution, use_browser: boo
     web = open_device("web:", alias=alias)
     outputs, server, browser, clients = [], None, None, []
     if stage:
-        server = StageServer(0, pipeline, web, alias)
+        server = StageServer(0, pipeline, web, alias, **({"max_fps": max_fps} if max_fps else {}))
         outputs.append(server)
     else:
         outputs.append(Output())  # renders, drops the picture: the same render work as the stage's
@@ -112,6 +113,7 @@ def main(argv=None) -> int:
     ap.add_argument("--clients", action="store_true", help="WebSocket clients instead of Chromium tabs")
     ap.add_argument("--browser-nice", type=int, default=0, help="run Chromium at this nice level (a browser that "
                     "gives way to the show, as on a machine of its own)")
+    ap.add_argument("--max-fps", type=float, help="the stage's picture rate limit (default: the stage's own)")
     args = ap.parse_args(argv)
     from tests.browser import CHROMIUM
 
@@ -120,7 +122,7 @@ def main(argv=None) -> int:
     for _ in range(args.rounds):
         for stage in (False, True):
             runs[stage].append(one_run(stage, args.seconds, args.size, args.resolution, use_browser,
-                                       args.browser_nice))
+                                       args.browser_nice, args.max_fps))
     med = {s: {k: statistics.median(r[k] for r in rs) for k in ("fps", "p50", "p99", "images")} for s, rs in runs.items()}
     h, s = med[False], med[True]
     who = ("3 Chromium tabs" + (f" (nice {args.browser_nice})" if args.browser_nice else "")
