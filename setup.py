@@ -9,6 +9,6 @@ setup(
     packages=find_packages(include=["fas_control*", "devices*", "sim*"]) + CONFIGS,
     package_dir={"fas_control.configs": "configs"},
     package_data={**{p: ["*.toml", "*.md"] for p in CONFIGS}, "devices.profiles": ["*.toml"],
-                  "devices": ["firmware/*/*.ino"]},
+                  "devices": ["firmware/*/*.ino"], "fas_control.stage": ["page/*"]},
     include_package_data=False,
 )
