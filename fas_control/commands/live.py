@@ -33,7 +33,10 @@ def add_arguments(p):
     p.add_argument("--quiet", action="store_true", help="no status line")
     from fas_control.outputs.actuators import add_actuator_arguments
 
-    add_actuator_arguments(p)
+    add_actuator_arguments(p, arm_tracks=True)
+    from fas_control.takes.live_layers import add_arguments as add_layer_arguments
+
+    add_layer_arguments(p)
 
 
 def run(args):
@@ -46,6 +49,11 @@ def run(args):
 
     pipeline = Pipeline.build(args.face, mapping_path=args.mapping, resolution=args.resolution,
                               library_path=args.library, rig_path=args.rig)
+    plan = None
+    if getattr(args, "play", None):  # layers: TAKE plays, the armed channels come from the devices
+        from fas_control.takes.live_layers import LivePlan
+
+        plan = LivePlan(args, pipeline)
     specs = device_specs(pipeline.mapping,
                          parse_device_args(args.device))
     outputs = []
@@ -77,7 +85,10 @@ def run(args):
     header = {"mapping": str(args.mapping), "face": args.face, "resolution": args.resolution,
               "rig": getattr(pipeline.rig, "name", None)}
     record = None
-    if args.record:
+    if args.record and plan is not None:
+        record = plan.pass_log()
+        header["layers"] = plan.layering.as_dict()
+    elif args.record:
         from fas_control.paths import unused_path
 
         record, note = unused_path(args.record)
@@ -87,7 +98,7 @@ def run(args):
         outputs.remove(actuators[0])
         header["actuators"] = str(args.actuators)
     session = LiveSession(pipeline, readers, fps=args.fps, outputs=outputs, record_path=record,
-                          actuators=actuators, arm=args.arm,
+                          actuators=actuators, arm=args.arm is True,
                           lost_device_s=actuators[0].config.lost_device_s if actuators else None,
                           header=header, size=(args.size, args.size),
                           status_stream=None if args.quiet else sys.stderr)
@@ -99,8 +110,10 @@ def run(args):
     # from the stop on, 5 s to shut down (plus the time the actuators may take to get home), then stacks + exit
     watchdog = ShutdownWatchdog(session.stop_event, SHUTDOWN_TIMEOUT_S + (PARK_TIMEOUT_S if actuators else 0.0))
     with stop_on_signals(session.stop_event):
-        summary = session.run(duration_s=args.seconds)
+        summary = session.run(duration_s=args.seconds if plan is None else plan.seconds(args.seconds))
     watchdog.finished()
+    if plan is not None and summary.logs:
+        plan.finish(summary.logs[-1])
     failed = list(summary.stats.get("write_errors") or ())
     if args.summary:
         try:

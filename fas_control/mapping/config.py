@@ -22,7 +22,8 @@ from ..configfile import key_lines, parse_toml, read_config_text
 TARGET_RANGES = {"au": (0.0, 1.0), "muscle": (0.0, 2.0), "jaw": (0.0, 4.0), "emotion": (0.0, 1.0)}
 ACTIONS = ("record_au", "select_slot", "record_selected", "reset", "snapshot", "recall",
            "record_start", "record_stop", "record_toggle", "layer",
-           "estop", "arm", "disarm")  # the last three: the actuators (docs/actuators.md)
+           "estop", "arm", "disarm",  # these three: the actuators (docs/actuators.md)
+           "arm_track", "disarm_track", "toggle_track")  # slot = a channel (docs/takes.md)
 BUTTON_MODES = ("momentary", "toggle", "trigger")
 COMBINE_RULES = ("sum", "max")
 TOP_KEYS = ("name", "description", "face", "combine", "devices", "binding")
@@ -172,7 +173,7 @@ def _profile_controls(profile: str) -> tuple[str, dict[str, tuple[str, str | Non
     return loaded.transport, {name: (spec.id, getattr(spec, "kind", None)) for name, spec in loaded.controls.items()}
 
 
-FILE_SCHEMES = {"openface": "openface", "midifile": "midi"}  # what take headers write for imported files
+FILE_SCHEMES = {"openface": "openface", "midifile": "midi", "take": "take"}  # what take headers write for imported files (take: channel takes)
 
 
 def known_spec_schemes() -> list[str]:
@@ -525,6 +526,12 @@ def _smoothing(value, where, field, problems: _Problems) -> Smoothing | None:
 def _action_options(item, target: Target, at, f, problems: _Problems, options: dict, aus) -> None:
     action = target.name if target.is_action else None
     wants_slot = action in ("record_au", "select_slot", "snapshot", "recall")
+    if action in ("arm_track", "disarm_track", "toggle_track"):  # slot = the channel (docs/takes.md)
+        try:
+            options["slot"] = str(parse_target(item.get("slot")))
+        except ValueError as exc:
+            problems.add(at("slot"), f("slot"), f"action:{action} needs slot = a channel such as \"AU12\": {exc}")
+        return
     if "slot" in item:
         slot = item["slot"]
         if not wants_slot:

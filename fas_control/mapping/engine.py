@@ -251,6 +251,8 @@ class MappingEngine:
             return [Action("record_au", {"slot": b.slot})]
         if name in ("estop", "arm", "disarm"):
             return [Action(name)]
+        if name in ("arm_track", "disarm_track", "toggle_track"):  # the layered engine (fas_control.takes)
+            return [Action(name, {"slot": b.slot})]
         if name == "select_slot":
             self.selected_slot = b.slot
         elif name == "record_selected":

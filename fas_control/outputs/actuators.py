@@ -221,11 +221,17 @@ class ActuatorBank(Output):
                 log.warning("closing %s: %s", c.alias, exc)
 
 
-def add_actuator_arguments(p) -> None:
-    """`--actuators FILE`, `--actuator-output ALIAS=SPEC` and `--arm` (live, replay, demo)."""
+def add_actuator_arguments(p, arm_tracks: bool = False) -> None:
+    """`--actuators FILE`, `--actuator-output ALIAS=SPEC` and `--arm` (live, replay, demo). With
+    arm_tracks (live), `--arm TARGETS` arms take channels instead (docs/takes.md); `--arm` alone the actuators."""
     p.add_argument("--actuators", metavar="FILE", help="drive the actuators in this file (configs/actuators/*.toml)")
     p.add_argument("--actuator-output", action="append", metavar="ALIAS=SPEC",
                    help="use this controller for an output of the actuator file (repeatable)")
+    if arm_tracks:
+        p.add_argument("--arm", nargs="?", const=True, default=False, metavar="TARGETS",
+                       help="alone: arm the actuators at the start; with TARGETS (AU12,jaw) and --play: the "
+                       "channels the devices record over the played take")
+        return
     p.add_argument("--arm", action="store_true", help="arm the actuators at the start (else an action:arm "
                    "binding arms them; until then they hold their defaults)")
 
