@@ -22,6 +22,8 @@ COMMANDS = {
     "live": "live",
     "demo": "demo",
     "actuator": "actuator",
+    "take": "take",
+    "show": "show",
 }
 
 
