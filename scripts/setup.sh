@@ -2,7 +2,7 @@
 # Sets up fas-control: Debian/Ubuntu system packages (when we may install them), then a venv.
 set -euo pipefail
 venv=${1:-.venv}
-pkgs=(libosmesa6 libegl1 libegl-mesa0 libgl1-mesa-dri jackd2 libasound2 libhidapi-hidraw0 ffmpeg xvfb)
+pkgs=(libosmesa6 libegl1 libegl-mesa0 libgl1-mesa-dri jackd2 libasound2 libhidapi-hidraw0 ffmpeg xvfb libsndfile1 libportaudio2)
 missing=()
 python3 -c 'import ensurepip, venv' 2>/dev/null || pkgs+=(python3-venv)  # Debian splits venv out of python3
 command -v cc >/dev/null 2>&1 || pkgs+=(gcc)  # tests build the PCA9685 sketch's protocol code (devices/firmware/)

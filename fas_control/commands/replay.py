@@ -36,6 +36,8 @@ def add_arguments(p):
     out.add_argument("--headless", action="store_true", help="real time without display (timing only)")
     p.add_argument("--host", default="127.0.0.1", help="preview address")
     p.add_argument("--quiet", action="store_true", help="no progress bar or notes")
+    p.add_argument("--audio", metavar="FILE", help="the soundtrack (WAV/FLAC/OGG): muxed into --out in sync, "
+                   "played in real time (docs/takes.md)")
     from fas_control.outputs.actuators import add_actuator_arguments
     from fas_control.render import add_gl_argument
     from fas_control.render.view import add_view_arguments
@@ -96,6 +98,10 @@ def render_offline(take, pipeline, fps, args) -> int:
 
     written = render_to_video(frames, pipeline.face, args.out, fps, args.size, platform, total, not args.quiet,
                               renderer_options=view_options(args))
+    if getattr(args, "audio", None):  # the soundtrack, in sync (fas_control/audio/sync.py)
+        from fas_control.audio.sync import add_soundtrack
+
+        add_soundtrack(take, args.out, args.audio, fps, written, args.from_s, args.speed)
     if not args.quiet:
         print(f"replay: {written} frames at {fps:g} fps -> {args.out}", file=sys.stderr)
     return 0

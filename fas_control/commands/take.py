@@ -5,6 +5,7 @@ import json
 import sys
 from pathlib import Path
 
+from fas_control.commands import numbers
 from fas_control.errors import FasError
 
 
@@ -32,6 +33,16 @@ def add_arguments(p):
     x.add_argument("take")
     x.add_argument("channel")
     x.add_argument("--csv", required=True)
+    a = sub.add_parser("from-audio", help="a take whose channel (the jaw) follows a soundtrack's envelope")
+    a.add_argument("audio", help="WAV, FLAC or OGG")
+    a.add_argument("--target", default="jaw", help="the channel it drives (default jaw)")
+    a.add_argument("--gain", type=float, default=8.0, help="channel units per unit of envelope (default 8)")
+    a.add_argument("--threshold", type=float, default=0.02, help="envelope below this: closed (default 0.02)")
+    a.add_argument("--attack", type=float, default=0.01, metavar="S", help="attack time constant (default 0.01 s)")
+    a.add_argument("--release", type=float, default=0.08, metavar="S", help="release time constant (default 0.08 s)")
+    a.add_argument("--fps", type=numbers.fps, default=60.0)
+    a.add_argument("--into", metavar="TAKE", help="add the channel to this take's channels (TAKE is not changed)")
+    a.add_argument("--out", required=True)
     ls = sub.add_parser("list", help="the loop passes recorded for a take (NEW.pass-N.jsonl)")
     ls.add_argument("take")
     ch = sub.add_parser("choose", help="make pass N the take (NEW := NEW.pass-N.jsonl)")
@@ -82,6 +93,8 @@ def run(args):
         shutil.copyfile(found[args.number], args.take)
         print(f"take: {args.take} is now pass {args.number} ({found[args.number]})", file=sys.stderr)
         return 0
+    if cmd == "from-audio":
+        return _from_audio(args)
     track = track_from_take(args.take)
     if cmd == "channels":
         for name in sorted(track.channels):
@@ -103,4 +116,36 @@ def run(args):
     out = _out(args)
     write_track_take(out, track, {"edited_from": str(args.take)})
     print(f"take: wrote {out}{note}", file=sys.stderr)
+    return 0
+
+
+def _from_audio(args) -> int:
+    """take from-audio: the envelope channel as a new take (or added to --into's channels)."""
+    import numpy as np
+
+    from fas_control.audio.jaw import JawSettings, audio_track
+    from fas_control.audio.soundtrack import Soundtrack
+    from fas_control.takes.tracks import track_from_take, write_track_take
+
+    fps = args.fps
+    settings = JawSettings(args.gain, args.threshold, args.attack, args.release)
+    sound = Soundtrack.load(args.audio)
+    track = audio_track(sound, fps, settings, args.target)
+    if args.into:
+        base = track_from_take(args.into)
+        from fas_control.audio.jaw import jaw_values
+        from fas_control.takes.tracks import RANGES, channel_kind
+
+        name = next(iter(track.channels))
+        merged = base.copy()
+        merged.channels[name] = jaw_values(sound, base.times_ns / 1e9, base.fps, settings,
+                                           RANGES[channel_kind(name)][1])
+        merged.sources[name] = track.sources[name]
+        merged.header["audio"] = track.header["audio"]
+        track = merged
+    args.take = args.into or args.audio
+    out = _out(args)
+    write_track_take(out, track, {"audio": track.header["audio"]})
+    top = float(np.max(next(iter(track.channels.values())))) if args.into is None else None
+    print(f"take: wrote {out}" + (f" (peak {top:.3g})" if top is not None else ""), file=sys.stderr)
     return 0
