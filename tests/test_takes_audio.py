@@ -41,12 +41,27 @@ def test_audio_to_jaw_opens_with_the_sound_and_closes_after(tmp_path):
     assert not high.channels["jaw"].any()            # above the tone's level: stays shut
 
 
-def test_without_a_sound_card_the_player_keeps_time_on_a_clock():
+def test_without_a_sound_card_the_player_keeps_time_on_a_clock(monkeypatch):
+    import time
+
+    from fas_control.audio import player as player_module
+
     sound = Soundtrack(path=None, samples=np.zeros((100, 1), np.float32), rate=RATE)
+    monkeypatch.setattr(player_module, "sound_card_problem", lambda: "no audio output device")
     player = open_player(sound)
-    assert isinstance(player, ClockOnlySink)  # this machine has no audio device
-    player.start(at_s=1.0, start_ns=0)
-    assert player.position_ns() > 1_000_000_000
+    assert isinstance(player, ClockOnlySink) and player.name == "clock-only"
+    now = time.monotonic_ns()
+    player.start(at_s=1.0, start_ns=now - 250_000_000)
+    assert 1_250_000_000 <= player.position_ns() < 1_250_000_000 + 5 * 10**9
+
+
+def test_this_machine_without_an_audio_device_says_why():
+    from fas_control.audio.player import sound_card_problem
+
+    problem = sound_card_problem()
+    if problem is None:
+        pytest.skip("this machine has a sound card")  # not counted: the clock-only test above covers the sink
+    assert "PortAudio" in problem or "no audio output device" in problem
 
 
 @pytest.mark.render
