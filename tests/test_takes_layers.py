@@ -182,3 +182,25 @@ def test_overdub_with_a_simulated_box_writes_a_complete_take_that_replays_exactl
         return [v.copy() for _, _, v in replay_frames(take, pipe, FPS)]
     first, second = replay(), replay()
     assert len(first) >= len(shown) - 1 and all(np.array_equal(a, b) for a, b in zip(first, second))
+
+
+def test_live_with_a_soundtrack_records_it_and_the_layered_take_keeps_it(tmp_path, capsys):
+    import soundfile
+
+    from fas_control.cli import main
+    from fas_control.logs import read_source
+
+    wav = tmp_path / "song.wav"
+    soundfile.write(str(wav), np.zeros(24000, np.float32), 48000)
+    base = write_track_take(tmp_path / "base.jsonl", base_track(1.0), origin_ns=10**12)
+    mapping = tmp_path / "map.toml"
+    mapping.write_text(LIVE_MAPPING)
+    assert main(["live", "--mapping", str(mapping), "--play", str(base), "--arm", "AU12,jaw", "--audio", str(wav),
+                 "--punch", "0.3:0.7", "--record", str(tmp_path / "new.jsonl"), "--headless", "--quiet",
+                 "--fps", "30", "--resolution", "2000"]) == 0
+    err = capsys.readouterr().err
+    assert "clock-only" in err or "sound card" in err
+    header = read_source(tmp_path / "new.jsonl").header
+    assert header["audio"]["path"] == str(wav) and header["audio"]["offset_s"] == 0.0
+    assert header["layers"]["punch"] == [0.3, 0.7] and header["channels"]["jaw"]["punch"] == [0.3, 0.7]
+    assert header["channels"]["AU1"]["from"] == "take"

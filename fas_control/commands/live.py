@@ -54,6 +54,10 @@ def run(args):
         from fas_control.takes.live_layers import LivePlan
 
         plan = LivePlan(args, pipeline)
+    from fas_control.takes.live_layers import open_soundtrack
+
+    audio_header = {}
+    player = open_soundtrack(args, audio_header)  # --audio: plays from the take's start
     specs = device_specs(pipeline.mapping,
                          parse_device_args(args.device))
     outputs = []
@@ -97,6 +101,7 @@ def run(args):
     if actuators:
         outputs.remove(actuators[0])
         header["actuators"] = str(args.actuators)
+    header.update(audio_header)
     session = LiveSession(pipeline, readers, fps=args.fps, outputs=outputs, record_path=record,
                           actuators=actuators, arm=args.arm is True,
                           lost_device_s=actuators[0].config.lost_device_s if actuators else None,
@@ -110,7 +115,13 @@ def run(args):
     # from the stop on, 5 s to shut down (plus the time the actuators may take to get home), then stacks + exit
     watchdog = ShutdownWatchdog(session.stop_event, SHUTDOWN_TIMEOUT_S + (PARK_TIMEOUT_S if actuators else 0.0))
     with stop_on_signals(session.stop_event):
-        summary = session.run(duration_s=args.seconds if plan is None else plan.seconds(args.seconds))
+        if player is not None:
+            player.start()
+        try:
+            summary = session.run(duration_s=args.seconds if plan is None else plan.seconds(args.seconds))
+        finally:
+            if player is not None:
+                player.close()
     watchdog.finished()
     if plan is not None and summary.logs:
         plan.finish(summary.logs[-1])

@@ -14,6 +14,8 @@ def add_arguments(p) -> None:
     g.add_argument("--punch", metavar="A:B", help="replace the armed channels only from A to B seconds")
     g.add_argument("--crossfade", type=float, default=0.1, metavar="S",
                    help="crossfade at each punch edge and arm change (default 0.1 s)")
+    g.add_argument("--audio", metavar="FILE", help="play this soundtrack from the take's start (WAV/FLAC/OGG; "
+                   "no sound card: a clock-only sink); the take's header records it")
     g.add_argument("--loop", metavar="A:B", help="repeat A..B of TAKE; each pass is kept (take list/choose)")
 
 
@@ -77,3 +79,17 @@ class LivePlan:
                 written.append(self.new)
         say(f"layers: wrote {', '.join(map(str, written))} (the performance itself: {pass_log})")
         return written
+
+
+def open_soundtrack(args, header: dict):
+    """The --audio player (sound card or clock-only), its entry put in the take header; None without --audio."""
+    if not getattr(args, "audio", None):
+        return None
+    from fas_control.audio.player import open_player
+    from fas_control.audio.soundtrack import Soundtrack
+
+    sound = Soundtrack.load(args.audio)
+    header["audio"] = sound.header_entry(offset_s=0.0)
+    player = open_player(sound)
+    print(f"live: soundtrack {args.audio} ({sound.seconds:.2f} s) on the {player.name}", file=sys.stderr)
+    return player
