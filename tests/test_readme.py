@@ -81,7 +81,8 @@ def test_every_readme_command_runs(tmp_path):
     maestro.close()
     assert any(c.channel == 0 for c in maestro.targets()), "the README's actuator commands moved no servo"
     for produced in ("take.jsonl", "take.mp4", "frames", "smile.png", "smile.npz", "happy.png", "sheet.png",
-                     "take-aus.csv", "take.mid", "pots.jsonl", "face.mp4"):
+                     "take-aus.csv", "take.mid", "pots.jsonl", "face.mp4", "take-smile.jsonl", "take-thin.jsonl",
+                     "layered.mp4"):
         assert (tmp_path / produced).exists(), produced
     library = (tmp_path / "configs" / "au" / "default.toml").read_text()
     assert library != (REPO / "configs" / "au" / "default.toml").read_text(), "au set changed nothing"
