@@ -204,3 +204,15 @@ def test_live_with_a_soundtrack_records_it_and_the_layered_take_keeps_it(tmp_pat
     assert header["audio"]["path"] == str(wav) and header["audio"]["offset_s"] == 0.0
     assert header["layers"]["punch"] == [0.3, 0.7] and header["channels"]["jaw"]["punch"] == [0.3, 0.7]
     assert header["channels"]["AU1"]["from"] == "take"
+
+
+def test_the_played_take_follows_the_soundtrack_clock_and_keeps_what_it_said():
+    eng = engine(armed=["AU12"])
+    origin = 10**9
+    eng.clock = lambda t: (t - origin) + 500_000_000  # the soundtrack is half a second ahead
+    eng.tick(origin)
+    eng.tick(origin + 100_000_000)
+    assert eng.position(origin + 100_000_000) == 600_000_000
+    assert eng.clock_log == {origin: 500_000_000, origin + 100_000_000: 600_000_000}
+    played = base_track()
+    assert state_channels(eng.state)["AU1"] == played.value("AU1", 600_000_000)

@@ -47,6 +47,12 @@ class ClockOnlySink:
             return self._offset_ns
         return self._offset_ns + time.monotonic_ns() - self._start_ns
 
+    def position_at(self, t_ns: int) -> int:
+        """The soundtrack time at monotonic time t_ns (a frame's deadline)."""
+        if self._start_ns is None:
+            return self._offset_ns
+        return self._offset_ns + t_ns - self._start_ns
+
     def close(self) -> None:
         self._start_ns = None
 
@@ -85,6 +91,10 @@ class SoundCardSink(ClockOnlySink):
             frame = self._frame
         latency = self._stream.latency if self._stream is not None else 0.0
         return int((frame / self.soundtrack.rate - latency) * 1e9)
+
+    def position_at(self, t_ns: int) -> int:
+        """The card's position now, moved to t_ns on the monotonic clock (the card's clock leads)."""
+        return self.position_ns() + t_ns - time.monotonic_ns()
 
     def close(self) -> None:
         if self._stream is not None:

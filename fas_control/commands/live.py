@@ -58,6 +58,8 @@ def run(args):
 
     audio_header = {}
     player = open_soundtrack(args, audio_header)  # --audio: plays from the take's start
+    if plan is not None:
+        plan.follow(player)  # the played take follows the soundtrack's clock
     specs = device_specs(pipeline.mapping,
                          parse_device_args(args.device))
     outputs = []

@@ -93,6 +93,10 @@ class LayeredEngine:
         # per channel: [on_ns, off_ns] intervals on the live clock when it is armed
         self.armed: dict[str, list[list[float]]] = {a: [[-math.inf, math.inf]] for a in layering.armed}
         self._picked: set[tuple[str, int]] = set()
+        # the soundtrack's clock (live with --audio): frame time -> take time; every answer is kept
+        # (`clock_log`) so bake computes the same frames
+        self.clock = None
+        self.clock_log: dict[int, int] = {}
 
     # --- the MappingEngine interface ---------------------------------------------------------
     def __getattr__(self, name):  # layers, selected_slot, non_finite, last_value, continuous...
@@ -134,11 +138,19 @@ class LayeredEngine:
     def position(self, t_ns: int) -> int:
         """The take time (ns from its frame 0) shown at live time t_ns."""
         elapsed = t_ns - (self.origin if self.origin is not None else t_ns)
+        if self.clock is not None:
+            known = self.clock_log.get(t_ns)
+            if known is None:
+                known = self.clock_log[t_ns] = int(self.clock(t_ns))
+            elapsed = known
         loop = self.layering.loop
         if loop is None:
             return elapsed
         a, b = int(loop[0] * NS_PER_S), int(loop[1] * NS_PER_S)
         return a + elapsed % (b - a)
+
+    def position_without_clock(self, t_ns: int) -> int:
+        return t_ns - (self.origin if self.origin is not None else t_ns)
 
     def pass_index(self, t_ns: int) -> int:
         """0 without a loop; with one, which repetition of the section t_ns falls in (1, 2, ...)."""
@@ -225,8 +237,9 @@ class Baked:
     passes: dict[int, np.ndarray] = field(default_factory=dict)  # pass -> frame indices into track
 
 
-def bake(pass_log, base: Track, layering: Layering, base_path, mapping=None, face=None) -> Baked:
-    """Replay a recorded pass (its live frames, exactly) through a LayeredEngine: the channels it showed."""
+def bake(pass_log, base: Track, layering: Layering, base_path, mapping=None, face=None, clock_log=None) -> Baked:
+    """Replay a recorded pass (its live frames, exactly) through a LayeredEngine: the channels it showed
+    (clock_log: the take times the soundtrack's clock gave live, per frame time)."""
     from fas_control.logs import read_source
     from fas_control.logs.replay import build_pipeline, frame_origin
     from fas_control.logs.take import BatchMark, FrameMark
@@ -235,6 +248,9 @@ def bake(pass_log, base: Track, layering: Layering, base_path, mapping=None, fac
     take = read_source(pass_log)
     pipeline, _ = build_pipeline(take, mapping_path=mapping, face_spec=face)
     engine = layer_pipeline(pipeline, base, layering)
+    if clock_log:
+        engine.clock_log = dict(clock_log)
+        engine.clock = lambda t: engine.position_without_clock(t)  # a time live did not ask about
     origin = frame_origin(take, float(take.header.get("fps") or 60.0))
     times, ks, rows, passes, positions = [], [], [], [], []
     batch = []

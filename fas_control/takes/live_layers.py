@@ -43,6 +43,11 @@ class LivePlan:
         if note:
             print(f"live: {note}", file=sys.stderr)
 
+    def follow(self, player) -> None:
+        """The played take's timeline follows the soundtrack's clock (live --audio)."""
+        if player is not None and self.layering.loop is None:
+            self.engine.clock = player.position_at
+
     def pass_log(self) -> Path:
         from fas_control.paths import unused_path
 
@@ -59,7 +64,7 @@ class LivePlan:
         from .layering import bake, loop_pass_track
         from .tracks import write_track_take
 
-        baked = bake(pass_log, self.base, self.layering, self.base_path)
+        baked = bake(pass_log, self.base, self.layering, self.base_path, clock_log=self.engine.clock_log)
         extra = {"layers": {**self.layering.as_dict(), "take": str(self.base_path), "performance": str(pass_log)}}
         written = []
         if self.layering.loop is None:
