@@ -130,11 +130,24 @@ def replay_realtime(take, pipeline, fps, args) -> int:
     period_ns = 1e9 / fps
     wall0 = first_t = None
     shown = skipped = 0
+    player = None
+    if getattr(args, "audio", None):  # the soundtrack plays with the first frame (fas_control/audio)
+        from fas_control.audio.player import open_player
+        from fas_control.audio.soundtrack import Soundtrack
+        from fas_control.audio.sync import audio_offset_s
+
+        if float(args.speed) != 1.0:
+            from fas_control.errors import FasError
+
+            raise FasError("--audio plays at speed 1 only (drop --speed)")
+        player = open_player(Soundtrack.load(args.audio))
     try:
         exact = False if args.grid else None
         for k, t_ns, vertices in replay_frames(take, pipeline, fps, args.from_s, args.to_s, args.speed, exact):
             if wall0 is None:
                 wall0, first_t = time.monotonic_ns(), t_ns
+                if player is not None:
+                    player.start(at_s=audio_offset_s(take) + float(args.from_s or 0.0), start_ns=wall0)
             target = wall0 + (t_ns - first_t)
             now = time.monotonic_ns()
             if now < target:
@@ -148,6 +161,8 @@ def replay_realtime(take, pipeline, fps, args) -> int:
     except KeyboardInterrupt:
         pass
     finally:
+        if player is not None:
+            player.close()
         driver.close()
     if not args.quiet:
         print(f"replay: {shown} frames shown, {skipped} late frames skipped", file=sys.stderr)
