@@ -36,7 +36,10 @@ def add_arguments(p):
     p.add_argument("--listen", metavar="ADDR", help="serve the stage on this address too (prints an access token)")
     from fas_control.outputs.actuators import add_actuator_arguments
 
-    add_actuator_arguments(p)
+    add_actuator_arguments(p, arm_tracks=True)
+    from fas_control.takes.live_layers import add_arguments as add_layer_arguments
+
+    add_layer_arguments(p)
 
 
 def run(args):
@@ -54,6 +57,17 @@ def run(args):
         from fas_control.stage.live import StageSetup
 
         stage = StageSetup(pipeline, args.mapping)  # the mapping gets the `web:` device and its bindings
+    plan = None
+    if getattr(args, "play", None):  # layers: TAKE plays, the armed channels come from the devices
+        from fas_control.takes.live_layers import LivePlan
+
+        plan = LivePlan(args, pipeline)
+    from fas_control.takes.live_layers import open_soundtrack
+
+    audio_header = {}
+    player = open_soundtrack(args, audio_header)  # --audio: plays from the take's start
+    if plan is not None:
+        plan.follow(player)  # the played take follows the soundtrack's clock
     specs = device_specs(pipeline.mapping,
                          parse_device_args(args.device))
     outputs = []
@@ -87,7 +101,10 @@ def run(args):
     header = {"mapping": str(args.mapping), "face": args.face, "resolution": args.resolution,
               "rig": getattr(pipeline.rig, "name", None)}
     record = None
-    if args.record:
+    if args.record and plan is not None:
+        record = plan.pass_log()
+        header["layers"] = plan.layering.as_dict()
+    elif args.record:
         from fas_control.paths import unused_path
 
         record, note = unused_path(args.record)
@@ -96,8 +113,9 @@ def run(args):
     if actuators:
         outputs.remove(actuators[0])
         header["actuators"] = str(args.actuators)
+    header.update(audio_header)
     session = LiveSession(pipeline, readers, fps=args.fps, outputs=outputs, record_path=record,
-                          actuators=actuators, arm=args.arm,
+                          actuators=actuators, arm=args.arm is True,
                           lost_device_s=actuators[0].config.lost_device_s if actuators else None,
                           header=header, size=(args.size, args.size),
                           status_stream=None if args.quiet else sys.stderr)
@@ -111,8 +129,16 @@ def run(args):
     # from the stop on, 5 s to shut down (plus the time the actuators may take to get home), then stacks + exit
     watchdog = ShutdownWatchdog(session.stop_event, SHUTDOWN_TIMEOUT_S + (PARK_TIMEOUT_S if actuators else 0.0))
     with stop_on_signals(session.stop_event):
-        summary = session.run(duration_s=args.seconds)
+        if player is not None:
+            player.start()
+        try:
+            summary = session.run(duration_s=args.seconds if plan is None else plan.seconds(args.seconds))
+        finally:
+            if player is not None:
+                player.close()
     watchdog.finished()
+    if plan is not None and summary.logs:
+        plan.finish(summary.logs[-1])
     failed = list(summary.stats.get("write_errors") or ())
     if args.summary:
         try:
