@@ -18,7 +18,7 @@ if __package__ in (None, ""):
 
 import mido  # noqa: E402
 
-from devices.midi import MidiDecoder  # noqa: E402
+from fas_control.devices.midi import MidiDecoder  # noqa: E402
 
 
 def _rate(fn, data, repeats: int = 3) -> tuple[float, int]:
@@ -61,9 +61,9 @@ def _jack_rows(count: int = 400, spacing_s: float = 0.002) -> list[tuple]:
 
     import rtmidi
 
-    import devices
-    from devices.midi import jack_running
-    from sim.midi_box import JackServer, MidiBox
+    from fas_control import devices
+    from fas_control.devices.midi import jack_running
+    from fas_control.sim.midi_box import JackServer, MidiBox
 
     server = None
     if not jack_running(quick=True):

@@ -25,11 +25,11 @@ if __package__ in (None, ""):
 
 from cobs import cobs  # noqa: E402
 
-from devices.hid_descriptor import HidReportDecoder, build_report, parse_descriptor  # noqa: E402
-from devices.protocols import CobsFrameParser, TextLineParser, encode_cobs_frame  # noqa: E402
-from devices.serial import SerialReader  # noqa: E402
-from sim.hid_box import AXES, SLIDER_BOX_DESCRIPTOR  # noqa: E402
-from sim.serial_box import SerialBox  # noqa: E402
+from fas_control.devices.hid_descriptor import HidReportDecoder, build_report, parse_descriptor  # noqa: E402
+from fas_control.devices.protocols import CobsFrameParser, TextLineParser, encode_cobs_frame  # noqa: E402
+from fas_control.devices.serial import SerialReader  # noqa: E402
+from fas_control.sim.hid_box import AXES, SLIDER_BOX_DESCRIPTOR  # noqa: E402
+from fas_control.sim.serial_box import SerialBox  # noqa: E402
 
 
 def best_rate(fn, repeats: int = 3) -> float:

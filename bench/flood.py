@@ -122,7 +122,7 @@ def main(argv=None) -> int:
     from fas_control.live import LiveSession
     from fas_control.live.setup import device_specs, open_readers
     from fas_control.pipeline import Pipeline
-    from sim.serial_box import SerialBox
+    from fas_control.sim.serial_box import SerialBox
 
     box = SerialBox("text", "idle")
     folder = Path(tempfile.mkdtemp(prefix="fas-bench-flood-"))

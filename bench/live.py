@@ -196,7 +196,7 @@ def live_latency(resolution: int | None, size: int, seconds: float, render_ms: f
     from fas_control.live import LiveSession
     from fas_control.live.setup import device_specs, open_readers
     from fas_control.pipeline import Pipeline
-    from sim.serial_box import SerialBox
+    from fas_control.sim.serial_box import SerialBox
 
     box = SerialBox("text", "idle")
     folder = Path(tempfile.mkdtemp(prefix="fas-bench-live-"))
@@ -290,7 +290,7 @@ def continuous_latency(resolution: int | None, size: int, seconds: float, rate_h
     from fas_control.live import LiveSession
     from fas_control.live.setup import device_specs, open_readers
     from fas_control.pipeline import Pipeline
-    from sim.serial_box import SerialBox
+    from fas_control.sim.serial_box import SerialBox
 
     box = SerialBox("text", "idle")
     folder = Path(tempfile.mkdtemp(prefix="fas-bench-cont-"))

@@ -121,7 +121,7 @@ def live_run(seconds: float, size: int) -> dict:
     from fas_control.live.setup import open_readers
     from fas_control.outputs.actuators import open_bank
     from fas_control.pipeline import Pipeline
-    from sim.serial_box import SerialBox
+    from fas_control.sim.serial_box import SerialBox
 
     twin = ChildTwin()
     box = SerialBox("text", "idle")

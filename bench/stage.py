@@ -27,7 +27,7 @@ FPS = 60.0
 
 def one_run(stage: bool, seconds: float, size: int, resolution, use_browser: bool, nice: int = 0,
             max_fps: float | None = None) -> dict:
-    from devices import open_device
+    from fas_control.devices import open_device
     from fas_control.live import LiveSession
     from fas_control.outputs.base import Output
     from fas_control.pipeline import Pipeline

@@ -21,7 +21,7 @@ from fas_control.events import ControlEvent
 
 Emit = Callable[[ControlEvent], None]
 
-SCHEME_PACKAGES = (__package__, "sim")  # searched for modules that call register_scheme
+SCHEME_PACKAGES = (__package__, "fas_control.sim")  # searched for modules that call register_scheme
 ENTRY_POINT_GROUP = "fas_control.device_schemes"
 _FACTORIES: dict[str, Callable[..., "DeviceReader"]] = {}
 _searched: set[str] = set()  # modules and entry points already imported by the search

@@ -44,7 +44,7 @@ def list_devices() -> list[str]:
 def load_profile_or_fail(name: str, transport: str | None = None):
     """The named device profile (devices.profiles); FasError when the loader is missing."""
     try:
-        from devices import profiles
+        from fas_control.devices import profiles
     except ImportError as exc:
         raise FasError(f"profile {name!r}: device profiles are not available ({exc})") from None
     profile = profiles.load_profile(name)

@@ -11,7 +11,7 @@ import threading
 
 import numpy as np
 
-from devices.hid_descriptor import build_report, parse_descriptor
+from fas_control.devices.hid_descriptor import build_report, parse_descriptor
 
 from .gestures import Flood, Garbage
 from .scripts import BadReport, ScriptedBox

@@ -25,9 +25,9 @@ from typing import Iterable
 
 import numpy as np
 
-from devices.midi import InprocOutput, encode_relative
-from devices.midi.ids import MidiControlId, parse_midi_id
-from devices.profiles import ControlSpec, Profile, load_profile
+from fas_control.devices.midi import InprocOutput, encode_relative
+from fas_control.devices.midi.ids import MidiControlId, parse_midi_id
+from fas_control.devices.profiles import ControlSpec, Profile, load_profile
 from fas_control.errors import FasError
 
 from .gestures import Drop, Flood, Garbage, Script, Unplug
@@ -304,7 +304,7 @@ def sim_reader(options: dict[str, str], spec: str | None = None, alias: str | No
     Other options go to the midi reader (channel, cc14, nrpn, pb). The reader's `box` attribute is the
     box; stopping the reader closes the box.
     """
-    from devices.midi import MidiReader
+    from fas_control.devices.midi import MidiReader
 
     options = dict(options)
     transport = options.pop("transport", "inproc")

@@ -13,7 +13,7 @@ import tty
 
 import numpy as np
 
-from devices.protocols import encode_cobs_frame
+from fas_control.devices.protocols import encode_cobs_frame
 
 from .gestures import Flood, Garbage
 from .scripts import BadReport, ScriptedBox

@@ -8,7 +8,7 @@ The reader's start() starts the script and its stop() stops the box.
 """
 from __future__ import annotations
 
-from devices.base import register_scheme
+from fas_control.devices.base import register_scheme
 from fas_control.errors import FasError
 
 from .scripts import get_script
@@ -27,7 +27,7 @@ def _rate(options: dict, default: float, spec: str) -> float:
 
 
 def open_sim_serial(options: dict, spec: str, alias: str | None):
-    from devices.serial import open_serial
+    from fas_control.devices.serial import open_serial
 
     from .serial_box import SerialBox
 
@@ -49,8 +49,8 @@ def open_sim_serial(options: dict, spec: str, alias: str | None):
 
 
 def open_sim_hid(options: dict, spec: str, alias: str | None):
-    from devices.hid import HidReader
-    from devices.serial import load_profile_or_fail
+    from fas_control.devices.hid import HidReader
+    from fas_control.devices.serial import load_profile_or_fail
 
     from .hid_box import HidBox
 

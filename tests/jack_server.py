@@ -9,7 +9,7 @@ import shutil
 import pytest
 
 from fas_control.errors import FasError
-from sim.midi_box import JackServer
+from fas_control.sim.midi_box import JackServer
 
 
 @pytest.fixture(scope="session")

@@ -8,7 +8,7 @@ import time
 
 from fas_control.outputs.actuator_config import load_actuators
 from fas_control.paths import config_path
-from sim.maestro_box import MaestroBox
+from fas_control.sim.maestro_box import MaestroBox
 
 HEAD = config_path("actuators", "maestro-head.toml")
 

@@ -12,7 +12,7 @@ import time
 import numpy as np
 import pytest
 
-from devices.base import DeviceStatus
+from fas_control.devices.base import DeviceStatus
 from fas_control.errors import ConfigErrors
 from fas_control.events import ControlEvent
 from fas_control.live import LiveSession
@@ -163,7 +163,7 @@ def test_the_live_loop_runs_on_through_nan_input_and_pipeline_errors(tmp_path):
 
 
 def test_a_text_value_with_underscores_is_not_a_number():
-    from devices.protocols import TextLineParser
+    from fas_control.devices.protocols import TextLineParser
 
     parser = TextLineParser("box")
     assert parser.feed(b"pot0=1_000\n", 0) == [] and parser.counters["bad_line"] == 1
@@ -173,7 +173,7 @@ def test_a_text_value_with_underscores_is_not_a_number():
 def test_a_box_inventing_control_names_does_not_grow_memory():
     import tracemalloc
 
-    from devices.protocols import TextLineParser
+    from fas_control.devices.protocols import TextLineParser
     from fas_control.events_buffer import EventBuffer
 
     parser = TextLineParser("box", hi=10)

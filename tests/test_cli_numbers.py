@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from devices.base import DeviceStatus
+from fas_control.devices.base import DeviceStatus
 from fas_control.events import ControlEvent
 from fas_control.live import LiveSession
 from fas_control.pipeline import Pipeline

@@ -7,8 +7,8 @@ import textwrap
 
 import pytest
 
-import devices
-from devices import base
+from fas_control import devices
+from fas_control.devices import base
 from fas_control.errors import FasError
 
 
@@ -23,7 +23,7 @@ def test_a_new_scheme_is_one_new_module(tmp_path, monkeypatch):
     package.mkdir()
     (package / "__init__.py").write_text("")
     (package / "loopback.py").write_text(textwrap.dedent('''
-        from devices.base import DeviceReader, register_scheme
+        from fas_control.devices.base import DeviceReader, register_scheme
 
         class Loopback(DeviceReader):
             def _run(self, stop):

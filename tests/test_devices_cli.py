@@ -32,7 +32,7 @@ def test_devices_lists_every_backend_or_says_why_not(capsys):
 
 
 def test_devices_reports_a_backend_problem(capsys, monkeypatch):
-    from devices import hid as devices_hid
+    from fas_control.devices import hid as devices_hid
 
     monkeypatch.setattr(devices_hid, "backend_problem", lambda: "hidraw not available (test)")
     assert main(["devices", "--backend", "hid"]) == 0
@@ -41,8 +41,8 @@ def test_devices_reports_a_backend_problem(capsys, monkeypatch):
 
 
 def test_devices_lists_hid_boxes_with_their_usages(capsys, monkeypatch):
-    from devices import hid as devices_hid
-    from sim.hid_box import FakeHidBus, HidBox
+    from fas_control.devices import hid as devices_hid
+    from fas_control.sim.hid_box import FakeHidBus, HidBox
 
     bus = FakeHidBus()
     box = HidBox(bus, "idle")
@@ -118,7 +118,7 @@ def test_monitor_on_sim_midi_plays_a_named_script(capsys):
 
 def test_named_scripts_build_gestures_for_the_box_controls():
     from fas_control.errors import FasError
-    from sim.scripts import SCRIPTS, get_script, timeline
+    from fas_control.sim.scripts import SCRIPTS, get_script, timeline
 
     assert {"demo", "sweep", "idle", "steps", "faults"} <= set(SCRIPTS)
     for name, named in SCRIPTS.items():

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from devices.base import DeviceStatus
+from fas_control.devices.base import DeviceStatus
 from fas_control.events import ControlEvent
 from fas_control.live import LiveSession
 from fas_control.logs import TakeWriter, make_header, read_take

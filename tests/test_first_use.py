@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from devices import open_device
-from devices.base import DeviceReader, StatusReporter
+from fas_control.devices import open_device
+from fas_control.devices.base import DeviceReader, StatusReporter
 from fas_control.cli import main
 from fas_control.errors import FasError
 from fas_control.mapping.learn import learn
@@ -58,7 +58,7 @@ def test_status_reporter_says_each_reason_once_and_again_when_it_changes():
 
 
 def test_a_missing_midi_port_names_the_ports_there_are():
-    from devices.midi import InprocOutput
+    from fas_control.devices.midi import InprocOutput
 
     with InprocOutput("some-other-box"):
         reader = open_device("midi:nanoKONTROL2?api=inproc", "nano")
@@ -161,8 +161,8 @@ def test_layer_emotion_and_record_au_changes_are_said():
 
 
 def test_the_sweep_script_sends_one_value_per_control_per_tick():
-    from sim.midi_box import MidiBox
-    from sim.scripts import get_script
+    from fas_control.sim.midi_box import MidiBox
+    from fas_control.sim.scripts import get_script
 
     axes = [f"ch1.cc{n}" for n in range(3)]
     script = get_script("sweep").build(axes, [])
@@ -175,7 +175,7 @@ def test_the_sweep_script_sends_one_value_per_control_per_tick():
 
 
 def test_later_gestures_win_a_shared_tick():
-    from sim.gestures import Hold, Ramp, Script
+    from fas_control.sim.gestures import Hold, Ramp, Script
 
     t, c, v = Script([Hold("x", 0.0, 0.0, 1.0), Ramp("x", 0.0, 1.0, 0.0, 1.0)]).sample_arrays(10.0)
     assert len(t) == 11 and list(v) == sorted(v) and v[-1] == 1.0

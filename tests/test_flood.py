@@ -7,7 +7,7 @@ import threading
 
 import numpy as np
 
-from devices.base import DeviceStatus
+from fas_control.devices.base import DeviceStatus
 from fas_control.events import ControlEvent
 from fas_control.events_buffer import EventBuffer, coalesce
 from fas_control.live import LiveSession
@@ -168,7 +168,7 @@ def test_a_stalled_loop_drops_and_counts_instead_of_growing(tmp_path):
 FLOOD_CHILD = r"""
 import sys, threading, time, warnings
 warnings.simplefilter("ignore")
-from devices.base import DeviceStatus
+from fas_control.devices.base import DeviceStatus
 from fas_control.events import ControlEvent
 from fas_control.live import LiveSession
 from fas_control.pipeline import Pipeline

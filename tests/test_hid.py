@@ -7,13 +7,13 @@ import time
 import numpy as np
 import pytest
 
-from devices import open_device
-from devices.hid import HidReader, backend_problem, list_devices, open_hid
-from devices.hid_descriptor import (DescriptorError, HidReportDecoder, build_report, parse_descriptor)
-from devices.profiles import load_profile
+from fas_control.devices import open_device
+from fas_control.devices.hid import HidReader, backend_problem, list_devices, open_hid
+from fas_control.devices.hid_descriptor import (DescriptorError, HidReportDecoder, build_report, parse_descriptor)
+from fas_control.devices.profiles import load_profile
 from fas_control.errors import FasError
-from sim.scripts import BadReport
-from sim.hid_box import AXES, SIM_PID, SIM_VID, SLIDER_BOX_DESCRIPTOR, FakeHidBus, HidBox
+from fas_control.sim.scripts import BadReport
+from fas_control.sim.hid_box import AXES, SIM_PID, SIM_VID, SLIDER_BOX_DESCRIPTOR, FakeHidBus, HidBox
 
 # No report id: X, Y signed 8-bit (-127..127), a relative 8-bit Wheel, two Sliders 0..255, 3 buttons + 5 padding.
 SIGNED_DESCRIPTOR = bytes([

@@ -7,7 +7,7 @@ keyboard + mouse combo whose keyboard report has nothing we read.
 """
 from __future__ import annotations
 
-from devices.hid_descriptor import HidReportDecoder, build_report, parse_descriptor
+from fas_control.devices.hid_descriptor import HidReportDecoder, build_report, parse_descriptor
 
 
 def boot_mouse(report_id: int) -> list[int]:

@@ -5,7 +5,7 @@ import time
 
 import pytest
 
-from devices.base import DeviceReader
+from fas_control.devices.base import DeviceReader
 from fas_control.cli import main
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
@@ -113,7 +113,7 @@ def test_learn_rejects_a_bad_target_before_opening(tmp_path):
 
 
 def test_learn_cli_with_a_simulated_serial_box(tmp_path, capsys):
-    pytest.importorskip("sim.specs")
+    pytest.importorskip("fas_control.sim.specs")
     path = tmp_path / "sim.toml"
     rc = main(["learn", "--device", "sim:serial?protocol=text&script=sweep&profile=arduino-six-pots",
                "--mapping", str(path), "--target", "AU26", "--alias", "box", "--timeout", "10"])

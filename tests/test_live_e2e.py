@@ -167,7 +167,7 @@ class ManualReader:
     """A device whose events the test emits by hand (the DeviceReader interface: start, stop, status)."""
 
     def __init__(self, alias="box"):
-        from devices.base import DeviceStatus
+        from fas_control.devices.base import DeviceStatus
 
         self.alias, self.spec, self._emit = alias, "test:manual", None
         self._status = DeviceStatus(alias, self.spec, "connected")

@@ -21,8 +21,8 @@ from fas_control.outputs.actuator_config import load_actuators
 from fas_control.outputs.maestro import encode_targets
 from fas_control.paths import config_path
 from fas_control.pipeline import Pipeline
-from sim.maestro_box import MaestroBox, MaestroDecoder
-from sim.serial_box import SerialBox
+from fas_control.sim.maestro_box import MaestroBox, MaestroDecoder
+from fas_control.sim.serial_box import SerialBox
 
 HEAD = config_path("actuators", "maestro-head.toml")
 LIMITS = {a.channel: a for a in load_actuators(HEAD).actuators}

@@ -260,8 +260,8 @@ invert = true
 
 @pytest.mark.parametrize("encoding", ["twos_complement", "binary_offset", "sign_magnitude"])
 def test_relative_encoder_modes_through_the_midi_decoder(encoding):
-    midi = pytest.importorskip("devices.midi")
-    from devices.profiles import ControlSpec, Profile
+    midi = pytest.importorskip("fas_control.devices.midi")
+    from fas_control.devices.profiles import ControlSpec, Profile
     profile = Profile("enc", "midi", controls={"enc1": ControlSpec("ch1.cc16", "rel", encoding)})
     decoder = midi.MidiDecoder("box", profile)
     eng = engine('[[binding]]\ncontrol = "box.ch1.cc16"\ntarget = "AU12"\nstep = 0.01\n')

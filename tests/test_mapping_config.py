@@ -176,9 +176,9 @@ def test_shipped_mappings_load_against_the_default_face(path):
 @pytest.mark.filterwarnings("ignore::UserWarning")   # presets naming AUs the default face lacks
 def test_nanokontrol2_end_to_end_through_midi_and_facs():
     """Raw MIDI bytes -> decoder (with the mapping's profile) -> engine -> FACS resolution."""
-    midi = pytest.importorskip("devices.midi")
+    midi = pytest.importorskip("fas_control.devices.midi")
     facs = pytest.importorskip("fas_control.facs")
-    from devices.profiles import load_profile
+    from fas_control.devices.profiles import load_profile
     from fas_control.mapping import MappingEngine
     from fas_control.mapping.config import names_for_face
     from fas_control.model.rig import load_rig
@@ -202,7 +202,7 @@ def test_nanokontrol2_end_to_end_through_midi_and_facs():
 
 
 def test_one_line_finder_serves_every_config_kind(tmp_path):
-    from devices.profiles import load_profile
+    from fas_control.devices.profiles import load_profile
     from fas_control.configfile import KeyLines, key_lines
     from fas_control.errors import ConfigError
 

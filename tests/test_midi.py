@@ -8,14 +8,14 @@ import mido
 import numpy as np
 import pytest
 
-import devices
-from devices import midi
-from devices.midi import MidiDecoder, decode_relative, encode_relative
-from devices.profiles import ControlSpec, Profile, list_profiles, load_profile
+from fas_control import devices
+from fas_control.devices import midi
+from fas_control.devices.midi import MidiDecoder, decode_relative, encode_relative
+from fas_control.devices.profiles import ControlSpec, Profile, list_profiles, load_profile
 from fas_control.errors import ConfigError, FasError
-from sim.gestures import (Drop, Flood, Garbage, Hold, Jitter, Ramp, Script, Sine, Step, Unplug, noise,
+from fas_control.sim.gestures import (Drop, Flood, Garbage, Hold, Jitter, Ramp, Script, Sine, Step, Unplug, noise,
                           together)
-from sim.midi_box import MidiBox, sim_reader
+from fas_control.sim.midi_box import MidiBox, sim_reader
 
 CC, NOTE_ON, NOTE_OFF, PB = 0xB0, 0x90, 0x80, 0xE0
 

@@ -7,11 +7,11 @@ import mido
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import devices
-from devices.midi import MidiDecoder, _Framer
-from devices.midi.ids import parse_midi_id
-from devices.profiles import load_profile
-from sim.midi_box import MidiBox
+from fas_control import devices
+from fas_control.devices.midi import MidiDecoder, _Framer
+from fas_control.devices.midi.ids import parse_midi_id
+from fas_control.devices.profiles import load_profile
+from fas_control.sim.midi_box import MidiBox
 
 SETTINGS = settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import pytest
 
-from devices.midi import MidiDecoder
-from devices.midi.ids import MidiControlId, parse_midi_id
-from devices.profiles import load_profile
+from fas_control.devices.midi import MidiDecoder
+from fas_control.devices.midi.ids import MidiControlId, parse_midi_id
+from fas_control.devices.profiles import load_profile
 from fas_control.logs.midifile import event_messages, is_midi_control
 from fas_control.mapping import parse_mapping
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 from pythonosc.udp_client import SimpleUDPClient
 
-from devices import open_device
+from fas_control.devices import open_device
 from fas_control.errors import FasError
 
 ROOT = Path(__file__).resolve().parents[1]

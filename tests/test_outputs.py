@@ -89,7 +89,7 @@ def drive(bank, steps=20, au=1.0):
 
 
 def test_dmx_enttec_twin_sees_defaults_then_the_face(tmp_path):
-    from sim.enttec_box import EnttecBox
+    from fas_control.sim.enttec_box import EnttecBox
 
     with EnttecBox() as widget:
         bank = ActuatorBank(dmx_file(tmp_path, f"dmx:{widget.path}")).open()
@@ -105,7 +105,7 @@ def test_dmx_enttec_twin_sees_defaults_then_the_face(tmp_path):
 
 
 def test_sixteen_bit_dmx_takes_coarse_and_fine_slots(tmp_path):
-    from sim.enttec_box import EnttecBox
+    from fas_control.sim.enttec_box import EnttecBox
 
     with EnttecBox() as widget:
         bank = ActuatorBank(dmx_file(tmp_path, f"dmx:{widget.path}", wide=True)).open()
@@ -117,7 +117,7 @@ def test_sixteen_bit_dmx_takes_coarse_and_fine_slots(tmp_path):
 
 
 def test_sacn_reaches_a_node_on_localhost(tmp_path):
-    from sim.dmx_nodes import SacnNode
+    from fas_control.sim.dmx_nodes import SacnNode
 
     try:
         node = SacnNode()
@@ -134,7 +134,7 @@ def test_sacn_reaches_a_node_on_localhost(tmp_path):
 
 
 def test_artnet_reaches_a_node_on_localhost(tmp_path):
-    from sim.dmx_nodes import ArtnetNode
+    from fas_control.sim.dmx_nodes import ArtnetNode
 
     with ArtnetNode() as node:
         bank = ActuatorBank(dmx_file(tmp_path, f"artnet:127.0.0.1:{node.port}?universe=3")).open()

@@ -53,13 +53,13 @@ def test_the_wheel_ships_configs_and_profiles(wheel):
     shipped = {str(p.relative_to(REPO / "configs")) for p in (REPO / "configs").rglob("*.toml")}
     assert {f"fas_control/configs/{p}" for p in shipped} <= names
     assert "fas_control/configs/rigs/default.toml" in names
-    assert {f"devices/profiles/{p.name}" for p in (REPO / "devices" / "profiles").glob("*.toml")} <= names
+    assert {f"fas_control/devices/profiles/{p.name}" for p in (REPO / "devices" / "profiles").glob("*.toml")} <= names
 
 
 def test_an_installed_copy_finds_its_rig_library_and_profiles(installed, tmp_path):
     out = run_installed(installed, """
 import fas_control
-from devices import profiles
+from fas_control.devices import profiles
 from fas_control.paths import shipped_configs, config_path
 from fas_control.model import load_face
 print(fas_control.__file__)

@@ -4,9 +4,9 @@ from __future__ import annotations
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from devices.hid_descriptor import DescriptorError, HidLayout, HidReportDecoder, build_report, parse_descriptor
-from devices.protocols import MAX_LINE, CobsFrameParser, TextLineParser, encode_cobs_frame
-from sim.hid_box import AXES, SLIDER_BOX_DESCRIPTOR
+from fas_control.devices.hid_descriptor import DescriptorError, HidLayout, HidReportDecoder, build_report, parse_descriptor
+from fas_control.devices.protocols import MAX_LINE, CobsFrameParser, TextLineParser, encode_cobs_frame
+from fas_control.sim.hid_box import AXES, SLIDER_BOX_DESCRIPTOR
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 LAYOUT = parse_descriptor(SLIDER_BOX_DESCRIPTOR)

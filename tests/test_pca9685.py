@@ -53,7 +53,7 @@ def feed(lib, rx, data: bytes) -> int:
 
 
 def test_crc_matches_the_host(lib):
-    from devices.protocols import crc16_ccitt_false
+    from fas_control.devices.protocols import crc16_ccitt_false
 
     data = bytes(range(40))
     assert lib.servo_crc16(data, len(data)) == crc16_ccitt_false(data)

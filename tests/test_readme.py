@@ -66,7 +66,7 @@ def test_every_readme_command_runs(tmp_path):
     nano.write_text(nano.read_text().replace('spec = "midi:nanoKONTROL2"',
                                              'spec = "sim:midi?transport=inproc&script=sweep"'))
     env = {**os.environ, "FAS_CONTROL_CONFIGS": str(tmp_path / "configs"), "PYTHONPATH": str(REPO)}
-    from sim.maestro_box import MaestroBox
+    from fas_control.sim.maestro_box import MaestroBox
 
     maestro = MaestroBox()  # the README's Maestro at /dev/ttyACM0
     for command in readme_commands():

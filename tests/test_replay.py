@@ -157,7 +157,7 @@ def test_two_replays_are_bit_identical(tmp_path, face_spec):
 
 
 def test_round_trip_with_a_simulated_device(tmp_path, face_spec):
-    from devices import open_device
+    from fas_control.devices import open_device
     from fas_control.logs.replay import build_pipeline
     from fas_control.pipeline import frames
 
@@ -186,7 +186,7 @@ def test_round_trip_with_a_simulated_device(tmp_path, face_spec):
 
 
 def test_offline_replay_equals_what_the_live_loop_computed(tmp_path, face_spec):
-    from devices import open_device
+    from fas_control.devices import open_device
     from fas_control.live import LiveSession
     from fas_control.pipeline import Pipeline
 
@@ -308,7 +308,7 @@ def test_openface_replay_binds_known_aus_reports_the_rest_once_and_is_determinis
 
 
 def test_midi_take_exported_to_mid_replays_to_the_same_face(tmp_path, face_spec):
-    from devices import open_device
+    from fas_control.devices import open_device
     from fas_control.cli import main
     from fas_control.logs.midifile import read_midi_file
     from fas_control.pipeline import Pipeline

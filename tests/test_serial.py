@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from devices import open_device
-from devices.protocols import CobsFrameParser, TextLineParser, crc16_ccitt_false, encode_cobs_frame
-from devices.serial import SerialReader, parse_usb_target
+from fas_control.devices import open_device
+from fas_control.devices.protocols import CobsFrameParser, TextLineParser, crc16_ccitt_false, encode_cobs_frame
+from fas_control.devices.serial import SerialReader, parse_usb_target
 from fas_control.errors import FasError
-from sim.serial_box import SerialBox
+from fas_control.sim.serial_box import SerialBox
 
 
 def wait_until(predicate, timeout=2.0, step=0.005):
@@ -272,7 +272,7 @@ def test_usb_ids_find_the_port_again_under_another_name(monkeypatch, tmp_path):
     ports[1] = FakePort("/dev/ttyACM7", 0x2341, 0x43, "OTHER")  # same model, another board
     assert by_ids._resolve() is None
     by_path = SerialReader("t", "b", str(first))
-    from devices.serial import _usb_ids_of
+    from fas_control.devices.serial import _usb_ids_of
 
     by_path.usb_ids = _usb_ids_of(str(first))
     assert by_path.usb_ids is None  # ports[1] is now another board
@@ -295,7 +295,7 @@ def test_profile_range_bipolar_maps_to_minus_one_one(tmp_path):
 
 
 def test_the_largest_cobs_frame_fits_and_one_byte_more_is_overlong():
-    from devices.protocols import MAX_ENCODED_FRAME
+    from fas_control.devices.protocols import MAX_ENCODED_FRAME
 
     biggest = encode_cobs_frame(0, [(ch, 1023 - ch) for ch in range(255)])
     assert len(biggest) - 1 == MAX_ENCODED_FRAME

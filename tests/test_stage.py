@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from devices import open_device
+from fas_control.devices import open_device
 from fas_control.events import ControlEvent
 from fas_control.mapping.config import parse_mapping
 from fas_control.pipeline import Pipeline

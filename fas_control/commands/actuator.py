@@ -110,7 +110,7 @@ def jog(config, actuator, index, safe, args) -> int:
     period = 1.0 / config.rate_hz
     reader = None
     if args.device:
-        from devices import open_device
+        from fas_control.devices import open_device
 
         events = []
         reader = open_device(args.device, alias="jog")

@@ -176,7 +176,7 @@ def _raise_disagreement(library_path: Path, emotions_path: Path, library) -> Non
 
 
 def _check_profile(path: Path, data: dict) -> None:
-    from devices.profiles import load_profile
+    from fas_control.devices.profiles import load_profile
     load_profile(path)
 
 

@@ -59,7 +59,7 @@ def run(args):
     twin, actuators = None, []
     if not args.no_servos:
         from fas_control.outputs.actuators import open_bank
-        from sim.maestro_box import MaestroBox
+        from fas_control.sim.maestro_box import MaestroBox
 
         head = args.actuators or config_path("actuators", DEMO_ACTUATORS)
         overrides = args.actuator_output

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import importlib
 
-BACKENDS = (("MIDI", "devices.midi"), ("HID", "devices.hid"), ("Serial", "devices.serial"))
+BACKENDS = (("MIDI", "fas_control.devices.midi"), ("HID", "fas_control.devices.hid"), ("Serial", "fas_control.devices.serial"))
 
 
 def add_arguments(parser) -> None:
@@ -36,7 +36,7 @@ def run(args) -> int:
     for title, module_name in chosen:
         lines += backend_report(title, module_name)
     if args.backend is None:
-        from sim.scripts import SCRIPTS
+        from fas_control.sim.scripts import SCRIPTS
 
         lines += ["Simulated (always available):",
                   "  sim:serial?protocol=text|cobs&script=NAME   a six-pot microcontroller on a pty",

@@ -10,7 +10,7 @@ import threading
 import time
 from urllib.parse import quote
 
-from devices import open_device
+from fas_control.devices import open_device
 from fas_control.errors import FasError
 
 
@@ -44,7 +44,7 @@ def format_counters(counters: dict) -> str:
 def _friendly_names(profile_name: str | None) -> dict:
     if not profile_name:
         return {}
-    from devices.profiles import load_profile
+    from fas_control.devices.profiles import load_profile
 
     return {c.id: name for name, c in load_profile(profile_name).controls.items()}
 

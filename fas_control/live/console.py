@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import threading
 
-from devices.base import StatusReporter
+from fas_control.devices.base import StatusReporter
 
 LOGGER = "fas_control"
 

@@ -36,7 +36,7 @@ def device_specs(mapping, overrides: dict[str, str]) -> dict[str, str]:
 
 
 def open_readers(specs: dict[str, str]) -> dict:
-    from devices import open_device
+    from fas_control.devices import open_device
 
     readers = {}
     try:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import mido
 
-from devices.midi.ids import parse_midi_id
+from fas_control.devices.midi.ids import parse_midi_id
 from fas_control.errors import FasError
 from fas_control.events import ControlEvent
 from fas_control.outfiles import make_parent
@@ -26,7 +26,7 @@ PARAM_SELECTS = (NRPN_MSB, NRPN_LSB, RPN_MSB, RPN_LSB)
 def midi_decoder(device: str, fourteen_bit_ccs=()):
     """The device layer's MIDI decoder (devices/midi.py), so a file decodes exactly as a port does:
     the 14-bit CCs found in the file are declared up front instead of learned."""
-    from devices.midi import MidiDecoder
+    from fas_control.devices.midi import MidiDecoder
 
     return MidiDecoder(device, cc14=sorted(set(fourteen_bit_ccs)), nrpn="auto")
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from devices.midi.ids import parse_midi_id
+from fas_control.devices.midi.ids import parse_midi_id
 from fas_control.errors import ConfigError, ConfigErrors, FasError
 
 from .curves import CURVE_NAMES
@@ -168,7 +168,7 @@ def au_number(target: Target) -> int:
 
 def _profile_controls(profile: str) -> tuple[str, dict[str, tuple[str, str | None]]]:
     """(transport, friendly name -> (control id, kind)) from devices.profiles (raises on a bad profile)."""
-    from devices.profiles import load_profile  # written by the MIDI engineer
+    from fas_control.devices.profiles import load_profile  # written by the MIDI engineer
     loaded = load_profile(profile)
     return loaded.transport, {name: (spec.id, getattr(spec, "kind", None)) for name, spec in loaded.controls.items()}
 
@@ -178,7 +178,7 @@ FILE_SCHEMES = {"openface": "openface", "midifile": "midi", "take": "take"}  # w
 
 def known_spec_schemes() -> list[str]:
     """The device schemes (registered by the device layer) and the imported-file schemes."""
-    from devices.base import known_schemes
+    from fas_control.devices.base import known_schemes
     return sorted({*known_schemes(), *FILE_SCHEMES})
 
 

@@ -42,7 +42,7 @@ def wait_for_control(reader, timeout_s: float, threshold: float = DEFAULT_THRESH
     """Start `reader`, return the first deliberately moved control's event (and, with calibrate_s,
     the raw min/max seen on it during that many further seconds); stops the reader. While waiting, `say`
     gets the device's state and reason whenever they change (a missing port, the list of ports)."""
-    from devices.base import StatusReporter
+    from fas_control.devices.base import StatusReporter
 
     events: queue.Queue[ControlEvent] = queue.Queue()
     detector = MoveDetector(threshold)
@@ -89,12 +89,12 @@ def _profile_names(profile: str | None) -> dict[str, str]:
     """control id -> friendly name, from a device profile (empty without one)."""
     if not profile:
         return {}
-    from devices.profiles import load_profile
+    from fas_control.devices.profiles import load_profile
     return {spec.id: name for name, spec in load_profile(profile).controls.items()}
 
 
 def _spec_profile(spec: str) -> str | None:
-    from devices.base import parse_spec
+    from fas_control.devices.base import parse_spec
     return parse_spec(spec)[2].get("profile") or None
 
 
@@ -217,7 +217,7 @@ def learn(device: str, mapping_path, target: str, alias: str | None = None, time
     except ValueError as exc:
         raise FasError(f"learn: --target: {exc}") from None
     if open_device is None:
-        from devices import open_device
+        from fas_control.devices import open_device
     names = mapping_names(mapping_path)
     check_target(target, names)  # before waiting: live would refuse it
     alias, spec, profile = resolve_device(device, mapping_path, alias)

@@ -11,7 +11,7 @@ MAX_CHANNELS = 16
 
 def servo_frame(seq: int, channels, quarter_us) -> bytes:
     """One frame for the sketch (devices.protocols.encode_cobs_frame: the input protocol's framing)."""
-    from devices.protocols import encode_cobs_frame
+    from fas_control.devices.protocols import encode_cobs_frame
 
     return encode_cobs_frame(seq, [(int(c), int(v)) for c, v in zip(channels, quarter_us)])
 
