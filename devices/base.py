@@ -25,6 +25,7 @@ SCHEME_PACKAGES = (__package__, "fas_control.sim")  # searched for modules that 
 ENTRY_POINT_GROUP = "fas_control.device_schemes"
 _FACTORIES: dict[str, Callable[..., "DeviceReader"]] = {}
 _searched: set[str] = set()  # modules and entry points already imported by the search
+_searched_all: list[bool] = []  # non-empty once every candidate was imported
 log = logging.getLogger("fas_control.devices")
 
 
@@ -184,8 +185,10 @@ def _search(scheme: str | None = None) -> None:
 
 
 def known_schemes() -> list[str]:
-    """Every registered scheme, after importing all candidate modules."""
-    _search()
+    """Every registered scheme, after importing all candidate modules (searched once)."""
+    if not _searched_all:
+        _search()
+        _searched_all.append(True)
     return sorted(_FACTORIES)
 
 
