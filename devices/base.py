@@ -134,6 +134,8 @@ class StatusReporter:
         for reader in readers:
             status = reader.status()
             now = (status.state, status.detail)
+            if status.alias not in self._last and now == ("closed", ""):
+                continue  # not started yet: nothing to say
             if self._last.get(status.alias) != now:
                 self._last[status.alias] = now
                 lines.append(f"{status.alias}: {status.state}" + (f": {status.detail}" if status.detail else ""))

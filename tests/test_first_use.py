@@ -47,11 +47,11 @@ def test_status_reporter_says_each_reason_once_and_again_when_it_changes():
     said = []
     reader = Flaky("midi:nano", "nano")
     reporter = StatusReporter(said.append)
-    reader._set_state("retrying", "no ALSA MIDI port matching 'nano' (ports: none); retrying")
+    reader._set_state("retrying", "no ALSA MIDI port matching 'nano' (ports: none)")
     reporter.check([reader])
     reader._count("garbage")  # counters are not news
     reporter.check([reader])
-    assert said == ["nano: retrying: no ALSA MIDI port matching 'nano' (ports: none); retrying"]
+    assert said == ["nano: retrying: no ALSA MIDI port matching 'nano' (ports: none)"]
     reader._set_state("connected", "nanoKONTROL2 MIDI 1")
     reporter.check([reader])
     assert said[-1] == "nano: connected: nanoKONTROL2 MIDI 1" and len(said) == 2
@@ -80,7 +80,7 @@ def test_learn_says_why_the_device_is_missing_instead_of_blaming_the_user(tmp_pa
         learn("midi:nanoKONTROL2?api=inproc", tmp_path / "m.toml", "AU12", timeout_s=0.5, say=said.append)
     assert "no control moved" not in str(info.value)
     assert "no in-process MIDI port matching 'nanoKONTROL2'" in str(info.value)
-    assert said and said[0].startswith("midi: retrying: no in-process MIDI port")
+    assert said and said[0].startswith("midi: retrying: no in-process MIDI port")  # not "closed" first
 
 
 def test_learn_refuses_an_au_the_library_lacks_before_waiting(tmp_path):
@@ -239,3 +239,15 @@ def test_live_record_au_writes_the_users_copy_not_the_install_tree(tmp_path, mon
     assert (shipped / "au" / "default.toml").read_text() == before
     assert "[au.50]" in (tmp_path / "user" / "au" / "default.toml").read_text().replace('"', "")
     assert pipeline.library_path == tmp_path / "user" / "au" / "default.toml"
+
+
+def test_learn_asks_for_a_move_only_when_target_and_device_are_fine(tmp_path, capsys):
+    mapping = small_mapping(tmp_path / "m.toml")
+    assert main(["learn", "--device", "sim:midi?transport=inproc&script=sweep", "--mapping", str(mapping),
+                 "--target", "AU44", "--timeout", "2"]) == 2
+    out, err = capsys.readouterr()
+    assert "move the control" not in out and "--target AU44" in err
+    assert main(["learn", "--device", "sim:midi?transport=inproc&script=sweep", "--mapping", str(mapping),
+                 "--target", "AU6", "--timeout", "10"]) == 0
+    out, err = capsys.readouterr()
+    assert out.startswith("move the control for AU6") and "bound " in out and "closed" not in err

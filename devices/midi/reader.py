@@ -73,15 +73,15 @@ class MidiReader(DeviceReader):
                     names = self._backend.port_names()
                     name = self._find(names)
                     problem = None if name else (f"no {API_LABELS[self.api]} MIDI port matching {self.port!r} "
-                                                 f"(ports: {', '.join(names) or 'none'}); retrying")
+                                                 f"(ports: {', '.join(names) or 'none'})")
                 except Exception as exc:
                     name, stack_down = None, True
-                    problem = f"{API_LABELS[self.api]} unavailable ({_exc_line(exc)}); retrying"
+                    problem = f"{API_LABELS[self.api]} unavailable ({_exc_line(exc)})"
                 if name is not None:
                     try:
                         handle = self._backend.open(name, self._on_bytes)
                     except Exception as exc:
-                        name, problem = None, f"cannot open {name!r}: {_exc_line(exc)}; retrying"
+                        name, problem = None, f"cannot open {name!r}: {_exc_line(exc)}"
                 if name is None:
                     self._set_state("lost" if ever_connected else "retrying", problem)
                     stop.wait(STACK_RETRY_S if stack_down else delay)

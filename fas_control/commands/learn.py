@@ -25,8 +25,8 @@ def run(args) -> int:
     mapping, note = writable_config(args.mapping)  # never into the install tree
     if note:
         print(f"learn: {note}", file=sys.stderr)
-    print(f"move the control for {args.target} on {args.device} ...", flush=True)
     print(learn(args.device, mapping, args.target, alias=args.alias, timeout_s=args.timeout,
                 threshold=args.threshold, calibrate_s=args.calibrate,
-                say=lambda line: print(f"learn: {line}", file=sys.stderr, flush=True)))
+                say=lambda line: print(f"learn: {line}", file=sys.stderr, flush=True),
+                on_ready=lambda: print(f"move the control for {args.target} on {args.device} ...", flush=True)))
     return 0

@@ -210,7 +210,8 @@ def check_target(target: str, names) -> None:
 
 def learn(device: str, mapping_path, target: str, alias: str | None = None, timeout_s: float = 30.0,
           threshold: float = DEFAULT_THRESHOLD, calibrate_s: float = 0.0,
-          open_device: Callable | None = None, say: Callable[[str], None] | None = None) -> str:
+          open_device: Callable | None = None, say: Callable[[str], None] | None = None,
+          on_ready: Callable[[], None] | None = None) -> str:
     """Wait for the next control moved on `device` and bind it to `target`; returns `bound A.C -> T`."""
     try:
         parse_target(target)
@@ -223,6 +224,8 @@ def learn(device: str, mapping_path, target: str, alias: str | None = None, time
     alias, spec, profile = resolve_device(device, mapping_path, alias)
     open_spec = spec if not profile or "profile=" in spec else f"{spec}{'&' if '?' in spec else '?'}profile={profile}"
     reader = open_device(open_spec, alias)
+    if on_ready is not None:  # the target and device are fine: ask for the move
+        on_ready()
     event, raw_range = wait_for_control(reader, timeout_s, threshold, calibrate_s, say)
     written = write_binding(mapping_path, alias, spec, event.control, target, profile, raw_range, names)
     extra = f" (raw {raw_range[0]:g}..{raw_range[1]:g})" if raw_range else ""
