@@ -56,6 +56,12 @@ def test_the_wheel_ships_configs_and_profiles(wheel):
     assert {f"fas_control/devices/profiles/{p.name}" for p in (REPO / "devices" / "profiles").glob("*.toml")} <= names
 
 
+def test_the_wheel_installs_only_fas_control(wheel):
+    """No top-level `devices` or `sim` package to collide with anything else of that name."""
+    tops = {name.split("/")[0] for name in zipfile.ZipFile(wheel).namelist()}
+    assert {t for t in tops if not t.endswith(".dist-info")} == {"fas_control"}
+
+
 def test_an_installed_copy_finds_its_rig_library_and_profiles(installed, tmp_path):
     out = run_installed(installed, """
 import fas_control
