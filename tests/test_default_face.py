@@ -191,8 +191,10 @@ def test_teeth_and_tongue_are_closed_and_sit_on_their_side_of_the_mouth_line(res
         assert all(p.is_watertight and p.is_winding_consistent and p.volume > 0 for p in pieces), name
         assert len(pieces) >= (1 if name == "tongue" else 6)  # ten a row, the six front ones on coarse grids
         y = f.vertices[f.part_vertices(name), 1]
-        if name == "teeth_upper":
-            assert y.min() > line
+        if name == "teeth_upper":  # the incisal edges reach a little below the line: they show when the lips part
+            assert line - 0.25 < y.min() < line - 0.05
+        elif name == "teeth_lower":  # the lower incisors bite behind the upper ones, overlapping them
+            assert line < y.max() < line + 0.25
         else:
             assert y.max() < line
     upper = f.vertices[f.part_vertices("teeth_upper")]
@@ -496,3 +498,15 @@ def test_the_crossing_check_finds_a_pierced_triangle():
     assert len(_crossing_edges(vertices, np.array([[0, 1, 2], [3, 4, 5]]))) == 2  # two edges pierce it
     apart = vertices + np.array([[0, 0, 0]] * 3 + [[0, 0, 2]] * 3)  # lifted clear of the first triangle
     assert len(_crossing_edges(apart, np.array([[0, 1, 2], [3, 4, 5]]))) == 0
+
+
+@pytest.mark.parametrize("resolution", [1000, None])
+def test_the_lower_incisors_bite_behind_the_upper_ones(resolution, faces_by_resolution, face):
+    """Where the incisors overlap in height (the overbite) the lower ones lie behind the upper ones."""
+    f = face if resolution is None else faces_by_resolution[resolution]
+    upper = f.vertices[f.part_vertices("teeth_upper")]
+    lower = f.vertices[f.part_vertices("teeth_lower")]
+    upper, lower = upper[np.abs(upper[:, 0]) < 0.3], lower[np.abs(lower[:, 0]) < 0.3]
+    band = upper[upper[:, 1] < lower[:, 1].max()]
+    assert len(band) > 0  # they do overlap
+    assert lower[:, 2].max() < band[:, 2].min()

@@ -156,8 +156,8 @@ def make_default_face(resolution: int | None = None) -> Face:
     offset = len(vertices) + len(cavity_v)
     for name, (tv, tf) in (
         ("teeth_upper", mouth.teeth(front_z, line_y, True, *teeth_detail, per_side)[:2]),
-        ("teeth_lower", mouth.teeth(front_z - 0.13, line_y, False, *teeth_detail, per_side)[:2]),
-        ("tongue", mouth.tongue(front_z - 0.13, line_y, *tongue_detail)),
+        ("teeth_lower", mouth.teeth(front_z - mouth.LOWER_BEHIND, line_y, False, *teeth_detail, per_side)[:2]),
+        ("tongue", mouth.tongue(front_z - mouth.LOWER_BEHIND, line_y, *tongue_detail)),
     ):
         parts_v.append(tv)
         parts_f[name] = tf + offset

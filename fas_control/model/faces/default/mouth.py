@@ -22,9 +22,14 @@ CAVITY_RINGS = (
 )
 SEAL = (1.05, 4.0, 0.30)
 LINE_CLEARANCE = 1e-5  # half width, depth, arch curvature of the throat ring
-TEETH_FRONT = 0.72  # the upper incisors' front face lies this far behind the upper lip edge
+TEETH_FRONT = 0.58  # the upper incisors' front face lies this far behind the upper lip edge
 UPPER_TEETH = ((0.50, 0.62, 0.20), (0.40, 0.54, 0.19), (0.44, 0.60, 0.28), (0.40, 0.50, 0.34), (0.40, 0.46, 0.36))
 LOWER_TEETH = ((0.32, 0.50, 0.18), (0.35, 0.50, 0.19), (0.40, 0.55, 0.26), (0.40, 0.47, 0.32), (0.42, 0.44, 0.35))
+UPPER_OVERBITE = 0.14  # the upper incisal edges reach this far below the opening line, in front of the lower ones
+LOWER_BEHIND = 0.25  # the lower incisors' front face lies this far behind the upper ones' (they bite behind them)
+LOWER_OVERLAP = 0.16  # the lower incisal edges reach this far above the opening line, behind the upper teeth
+LOWER_REACH = (1.0, 1.0, 0.6, 0.0, 0.0)  # per tooth from the midline: 1 overlaps (incisors), 0 meets edge to edge
+TOOTH_TILT = (np.radians(12.0), np.radians(18.0))  # (upper, lower): the front teeth lean their edges forward
 
 
 def _section(f):
@@ -137,20 +142,28 @@ def teeth(front_z, line_y, upper: bool, n_lat, n_lon, per_side=5):
     box = _super(unit, 0.45)
     verts, faces = [], []
     for side in (1.0, -1.0):
-        for (width, height, thick), x, z, n in zip(table, cx, cz, normal):
+        for rank, ((width, height, thick), x, z, n) in enumerate(zip(table, cx, cz, normal)):
             across = np.array([n[1], 0.0, -n[0]])  # along the arch, outward for side +1
             out = np.array([side * n[0], 0.0, n[1]])
             along = np.array([side * across[0], 0.0, across[2]])
             local = box * [0.5 * width, 0.5 * height, 0.5 * thick]
             if upper:
-                centre_y = line_y + 0.025 + 0.5 * height
+                centre_y = line_y - UPPER_OVERBITE + 0.5 * height
             else:
-                centre_y = line_y - 0.035 - 0.5 * height
+                # the incisors bite behind the upper ones, the back teeth meet the upper ones' edges
+                reach = LOWER_REACH[min(rank, len(LOWER_REACH) - 1)]
+                top = line_y - UPPER_OVERBITE - 0.02 + reach * (LOWER_OVERLAP + UPPER_OVERBITE + 0.02)
+                centre_y = top - 0.5 * height
             centre = np.array([side * x, centre_y, z]) - out * 0.5 * thick
-            # incisal edges slightly thinner than the crown: taper the thickness toward the bite
-            bite = (local[:, 1] / (0.5 * height)) * (-1.0 if upper else 1.0)
-            local[:, 2] *= 0.75 + 0.25 * np.clip(bite, -1, 1)
-            p = centre + local[:, :1] * along + local[:, 1:2] * [0.0, 1.0, 0.0] + local[:, 2:3] * out
+            # incisal edges thinner than the crown: taper the thickness toward the bite
+            edge = (local[:, 1] / (0.5 * height)) * (-1.0 if upper else 1.0)  # 1 at the bite, -1 at the root
+            local[:, 2] *= 0.8 - 0.2 * np.clip(edge, -1, 1)
+            # the front teeth lean forward (less toward the molars): the edge ahead of the root
+            lean = (TOOTH_TILT[0] if upper else TOOTH_TILT[1]) * max(0.0, 1.0 - 0.3 * rank)
+            s = -1.0 if upper else 1.0
+            up = np.array([0.0, np.cos(lean), 0.0]) + out * (s * np.sin(lean))
+            front = out * np.cos(lean) - np.array([0.0, s * np.sin(lean), 0.0])
+            p = centre + local[:, :1] * along + local[:, 1:2] * up + local[:, 2:3] * front
             if side < 0:  # mirrored frame: keep the winding outward
                 faces.append(tri[:, ::-1] + sum(len(v) for v in verts))
             else:
