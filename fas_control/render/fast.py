@@ -27,7 +27,8 @@ SHADINGS = ("skin", "pbr")
 # BRDF of pyrender's shaders (GGX + Smith + Schlick, directional lights), one material per mesh.
 # "skin" (SKIN_SHADING): the same specular lobe with a per-vertex material (roughness, specular,
 # scatter, direct light) and a wrapped diffuse whose wrap is widest in red, so light bleeds past
-# the terminator warm red as it does through skin (a cheap subsurface look); wet parts (lips,
+# the terminator warm red as it does through skin (a cheap subsurface look; not for lights from
+# behind the head, whose wrap would redden the silhouette); wet parts (lips,
 # tongue, eyes) get a low roughness and a high specular.
 _SHADE = """
 uniform vec3 light_direction[N_LIGHTS];  // the way each light travels, unit
@@ -77,7 +78,11 @@ vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier, vec4 material)
         float g = g_view * nl / (nl * (1.0 - k) + k);
         vec3 specular = fresnel * g * distribution / (4.0 * nl * nv + 0.001);
 #ifdef SKIN_SHADING
-        vec3 diffuse = clamp((vec3(nl_signed) + wrap) / (1.0 + wrap), 0.0, 1.0);
+        // light from behind the head (the rim) gets no wrap: at the silhouette, where it grazes
+        // the skin, its wrap would paint a red band along the face's edge
+        vec3 w = wrap * smoothstep(-0.2, 0.4, dot(l, v));
+        vec3 diffuse = clamp((vec3(nl_signed) + w) / (1.0 + w), 0.0, 1.0);
+        diffuse *= diffuse * (3.0 - 2.0 * diffuse);  // the wrapped ramp eases into the dark side (no flat band)
         color += direct * light_radiance[i] * ((1.0 - fresnel) * c_diff / PI * diffuse
                                                + specular * (nl_signed > 0.0 ? nl : 0.0));
 #else
