@@ -195,7 +195,7 @@ def _spiral_rate(v):
     """Euler-spiral rate c(v) of the face part of a row (turn angle = c u^2)."""
     jaw = smoothstep((-v - 1.0) / 4.5)
     top = smoothstep((v - 4.0) / 5.0)
-    return 0.042 + 0.004 * jaw + 0.008 * top
+    return 0.047 + 0.004 * jaw + 0.006 * top
 
 
 def _row_width(v):
@@ -363,21 +363,24 @@ def feature_height(u, v, x, y, z):
     # cheeks and cheekbones
     h += 0.32 * _bump(u, v, 2.3, 0.6, 0.9, 0.8)
     h += 0.22 * _bump(u, v, 3.3, 1.3, 0.6, 0.45)
+    h += 0.40 * _bump(u, v, 4.25, 1.0, 0.6, 0.55)  # the zygomatic arch: the far cheek's outline in three-quarter view
+    h += 0.16 * _bump(u, v, 4.1, -3.4, 0.7, 0.8)  # the angle of the jaw
+    h -= 0.16 * _bump(u, v, 3.9, -1.1, 0.7, 0.6)  # the hollow of the cheek below the cheekbone
     h -= 0.12 * _bump(u, v, 3.4, -1.3, 0.7, 0.9)  # hollow under the cheekbone
 
     # lower face: the muzzle (maxilla and teeth) and the chin
     h += 0.42 * _bump(u, v, 0.0, -2.2, 1.7, 1.3)
-    h += 0.62 * _bump(u, v, 0.0, -4.05, 0.85, 0.55)
+    h += 0.85 * _bump(u, v, 0.0, -4.05, 0.9, 0.55)  # the chin, forward of the lips in profile
     h -= 0.16 * _bump(u, v, 0.0, -3.1, 0.9, 0.22)  # groove under the lower lip
 
     # nose: dorsum from the bridge to the tip, tip bulb, alae, columella
     t = np.clip((EYE_ROW + 0.1 - v) / (EYE_ROW + 0.1 + 0.1), 0.0, 1.0)  # 0 at bridge .. 1 at tip
     width = 0.28 + 0.22 * t
-    dorsum = (0.22 + 1.0 * t ** 1.15) * _gauss(au, width)
+    dorsum = (0.24 + 1.2 * t ** 1.15) * _gauss(au, width)
     dorsum *= np.where(v > EYE_ROW + 0.1, _gauss(v - EYE_ROW - 0.1, 0.45), 1.0)
     dorsum *= np.where(v < -0.1, _gauss(v + 0.1, 0.28), 1.0)
     h += dorsum
-    h += 0.36 * _bump(u, v, 0.0, -0.2, 0.3, 0.28)
+    h += 0.42 * _bump(u, v, 0.0, -0.2, 0.3, 0.28)
     h += 0.42 * _bump(u, v, 0.62, -0.45, 0.26, 0.22)
     h -= 0.1 * _bump(u, v, 0.84, -0.3, 0.12, 0.3)  # alar crease
     h += 0.25 * _bump(u, v, 0.0, -0.55, 0.14, 0.2)  # columella
@@ -405,7 +408,7 @@ def feature_height(u, v, x, y, z):
     h -= 0.1 * _bump(u, v, MOUTH_CORNER_U + 0.08, MOUTH_ROW, 0.14, 0.16)  # corner dimple
 
     # fade every feature out toward the wrapped sides and the edges
-    h *= 1.0 - smoothstep((au - 4.2) / 1.2)
+    h *= 1.0 - smoothstep((au - 4.6) / 0.8)
 
     # eyelids: lie on a sphere around the eyeball, blended into the socket (the blend is the lid fold)
     cx, cy, cz = _LID_CENTER
@@ -470,12 +473,14 @@ def ear_height(y, z):
     rho = np.hypot(ey / a_y, ez / a_z)
     lobe = 1.0 - smoothstep((ey / a_y + 0.45) / 0.35)  # the soft lower part has no rim
     back = smoothstep((0.6 - ez / a_z) / 1.4)  # the ear stands out most at its back edge
-    plate = (0.25 + 0.95 * back) * (1.0 - smoothstep((rho - 0.86) / 0.17))
+    plate = (0.3 + 1.25 * back) * (1.0 - smoothstep((rho - 0.86) / 0.14))
     helix = 0.32 * _gauss(rho - 0.86, 0.07) * (1.0 - lobe) * smoothstep((0.75 - ez / a_z) / 0.5)
     antihelix = 0.16 * _gauss(rho - 0.55, 0.07) * (1.0 - lobe) * smoothstep((0.5 + ey / a_y) / 0.3)
     concha = 0.5 * np.exp(-((((ey + 0.25) / 0.62) ** 2 + ((ez - 0.1) / 0.42) ** 2) ** 1.5))
     tragus = 0.18 * _gauss(np.hypot((ey + 0.3) / 0.25, (ez - 0.62) / 0.14), 1.0)
-    return plate + helix + antihelix - concha * (0.5 + 0.5 * back) + tragus
+    # behind the ear the skin dips into a groove: the shadowed gap between the ear and the head
+    groove = 0.3 * _gauss(rho - 1.05, 0.08) * smoothstep((-ez / a_z - 0.1) / 0.4)
+    return plate + helix + antihelix - concha * (0.5 + 0.5 * back) + tragus - groove
 
 
 # ---------------------------------------------------------------- the whole skin
