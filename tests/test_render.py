@@ -721,7 +721,8 @@ def test_views_turn_the_camera_about_the_head(default_face):
             assert front_edge("nose_tip") > front_edge("forehead_center") + 3
     assert abs(offsets["front"]) < 0.1
     assert offsets["profile"] > 0.4
-    assert abs(offsets["front"]) + 0.1 < abs(offsets["three-quarter"]) < abs(offsets["profile"]) - 0.1
+    # three-quarter: the nose tip near the far cheek's outline (as in a person), short of the profile's tip
+    assert abs(offsets["front"]) + 0.1 < abs(offsets["three-quarter"]) < abs(offsets["profile"]) - 0.05
     for a, b in [("front", "three-quarter"), ("three-quarter", "profile"), ("front", "profile")]:
         assert np.abs(images[a].astype(int) - images[b]).mean() > 3, (a, b)
 
@@ -977,3 +978,19 @@ def test_parts_of_an_open_mask_stay_inside_its_outline_from_the_side(waters_dir,
             outline = binary_dilation(binary_fill_holes(background_mask(bare.render())), iterations=2)
             covered = background_mask(full.render())
         assert not (covered & ~outline).any(), (view, zoom, int((covered & ~outline).sum()))
+
+
+def test_the_teeth_are_lit_only_as_far_as_the_lips_part():
+    """mouth_light: 0 with the lips at rest (the slit between them shows no lit teeth), 1 with the
+    jaw open, in between for a small gap; faces without lip landmarks are always lit."""
+    from fas_control.model import Deformer, load_face
+    from fas_control.render.fast import mouth_light
+    from fas_control.render.scene import PART_MATERIALS
+
+    face, rig = load_face("default", resolution=3000)
+    deformer = Deformer(face, rig)
+    assert mouth_light(face, face.vertices) == 0.0
+    assert mouth_light(face, deformer.deform({}, jaw=4.0)) == 1.0
+    assert 0.0 < mouth_light(face, deformer.deform({}, jaw=0.4)) < 1.0
+    assert mouth_light(Face("bare", np.eye(3), [[0, 1, 2]], {}), np.eye(3)) == 1.0
+    assert PART_MATERIALS["teeth"][1][3] < 0 and PART_MATERIALS["tongue"][1][3] < 0

@@ -38,6 +38,7 @@ uniform vec3 ambient_light;
 uniform vec4 base_color_factor;
 uniform float metallic_factor;
 uniform float roughness_factor;
+uniform float mouth_light;  // 0 (lips closed) .. 1 (open): the light reaching inside the mouth
 const float PI = 3.141592653589793;
 const vec3 SCATTER_WRAP = vec3(0.50, 0.20, 0.10);  // diffuse wrap per channel at scatter 1
 
@@ -49,7 +50,8 @@ vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier, vec4 material)
     vec3 c_diff = base.rgb * 0.96;
     vec3 f0 = vec3(0.04 * material.y);
     vec3 wrap = material.z * SCATTER_WRAP;
-    vec3 direct = vec3(material.w);
+    float inside = material.w < 0.0 ? mouth_light : 1.0;  // teeth and tongue: lit as the lips part
+    vec3 direct = vec3(abs(material.w) * inside);
 #else
     float roughness = clamp(roughness_factor, 0.04, 1.0);
     float metallic = clamp(metallic_factor, 0.0, 1.0);
@@ -63,6 +65,9 @@ vec3 shade(vec3 position, vec3 normal, vec4 color_multiplier, vec4 material)
     float nv = clamp(abs(dot(n, v)), 0.001, 1.0);
     float g_view = nv / (nv * (1.0 - k) + k);
     vec3 color = base.rgb * ambient_light;
+#ifdef SKIN_SHADING
+    color *= inside;
+#endif
     for (int i = 0; i < N_LIGHTS; i++) {
         vec3 l = -light_direction[i];
         vec3 h = normalize(l + v);
@@ -177,6 +182,23 @@ def shader_sources(lighting: str, n_lights: int, shading: str = "skin",
     return head + VERTEX_SHADER, head + _SHADE + FRAGMENT_SHADER
 
 
+MOUTH_LIGHT_OPEN = 0.12  # lip gap (over the rest gap) x the mouth's width at which the mouth is lit fully
+
+
+def mouth_light(face, vertices) -> float:
+    """0 .. 1: how far the lips are parted (centre gap over its rest value, in mouth widths; a C1
+    ramp up to MOUTH_LIGHT_OPEN); 1 for a face without the lip landmarks."""
+    names = ("upper_lip_center", "lower_lip_center", "mouth_corner_left", "mouth_corner_right")
+    if not all(n in face.landmarks for n in names):
+        return 1.0
+    up, low, left, right = (face.landmarks[n] for n in names)
+    rest = face.vertices
+    width = float(np.linalg.norm(rest[left] - rest[right])) or 1.0
+    gap = (np.linalg.norm(vertices[up] - vertices[low]) - np.linalg.norm(rest[up] - rest[low])) / width
+    t = min(max(gap / MOUTH_LIGHT_OPEN, 0.0), 1.0)
+    return float(t * t * (3.0 - 2.0 * t))
+
+
 def cache_friendly_order(faces: np.ndarray) -> np.ndarray:
     """Triangle order by smallest vertex index (stable): neighbours reuse llvmpipe's vertex cache
     and bin into the same tiles; ~5% off the draw on the default face, the picture unchanged."""
@@ -184,7 +206,7 @@ def cache_friendly_order(faces: np.ndarray) -> np.ndarray:
     return np.argsort(faces.min(axis=1), kind="stable")
 
 
-DEFAULT_MATERIAL = (0.55, 0.70, 1.0, 1.0)  # a mesh without per-vertex materials: skin (scene.SKIN_MATERIAL)
+DEFAULT_MATERIAL = (0.60, 0.60, 1.0, 1.0)  # a mesh without per-vertex materials: skin (scene.SKIN_MATERIAL)
 
 
 class _Mesh:
@@ -329,6 +351,9 @@ class FaceDraw:
                     GL.glUniform3f(uniform(f"light_radiance[{i}]"), *radiance)
                 if not lights:
                     GL.glUniform3f(uniform("light_radiance[0]"), 0.0, 0.0, 0.0)
+                GL.glUniform1f(uniform("mouth_light"), 1.0)
+                if dynamic:
+                    self._mouth_light = (program, uniform("mouth_light"))
                 if not dynamic and clip:
                     GL.glUniform1i(uniform("silhouette"), 0)
                 if not dynamic and push > 0:
@@ -467,6 +492,13 @@ class FaceDraw:
 
     def upload_skin(self, vertices, normals) -> None:
         self.skin.upload(self.GL, vertices, normals)
+
+    def set_mouth_light(self, value: float) -> None:
+        """How much light reaches the teeth and tongue (0 lips closed .. 1 open), for the next draws."""
+        program, location = self._mouth_light
+        self.GL.glUseProgram(program)
+        self.GL.glUniform1f(location, float(value))
+        self.GL.glUseProgram(0)
 
     def draw(self) -> np.ndarray:
         """Draw every mesh and read the frame back: a new RGB uint8 (height, width, 3) array.

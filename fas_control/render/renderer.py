@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import FasError
 from ..outfiles import make_parent
-from .fast import FaceDraw
+from .fast import FaceDraw, mouth_light
 from .gl import PACKAGES, choose_platform
 from .normals import VertexNormals
 from .scene import build_scene
@@ -269,6 +269,7 @@ class Renderer:
         if self._draw is not None:
             area = self._normals.weighting == "area"
             self._draw.upload_skin(vertices, self._normals.area_sums(vertices) if area else self._normals(vertices))
+            self._draw.set_mouth_light(mouth_light(self.face, vertices))
             image = self._draw.draw()
             self.frames_rendered += 1
             return image

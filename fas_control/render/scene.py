@@ -41,21 +41,24 @@ FRAME_MARGIN = 1.12
 HEAD_BELOW_CHIN = 0.30
 
 # Materials: (roughness, specular (x 0.04 = F0), scatter (wrap / subsurface amount), direct light
-# (1 = lit like open skin, less for parts inside the mouth that the lips and cheeks shade)).
-SKIN_MATERIAL = (0.55, 0.70, 1.0, 1.0)
+# (1 = lit like open skin, less for parts inside the mouth that the lips and cheeks shade; negative:
+# -value x the mouth's opening (fast.mouth_light), for the teeth and tongue, which closed lips
+# leave in the dark though the slit between them lets the eye in)).
+SKIN_MATERIAL = (0.60, 0.60, 1.0, 1.0)
 # part-name prefix -> (linear RGB, material)
 PART_MATERIALS = {
     "lips": (LIP_COLOR, (0.30, 1.10, 1.0, 1.0)),
     "brow": ((0.060, 0.040, 0.028), (0.80, 0.35, 0.15, 1.0)),
     "lash": ((0.020, 0.016, 0.014), (0.70, 0.30, 0.0, 1.0)),
     "hair": ((0.070, 0.048, 0.034), (0.70, 0.35, 0.10, 1.0)),
-    "teeth": ((0.78, 0.74, 0.62), (0.28, 0.90, 0.35, 0.70)),
-    "tongue": ((0.55, 0.17, 0.17), (0.35, 1.00, 1.0, 0.50)),
+    "teeth": ((0.78, 0.74, 0.62), (0.28, 0.90, 0.35, -0.70)),  # < 0: lit only as far as the lips part
+    "tongue": ((0.55, 0.17, 0.17), (0.35, 1.00, 1.0, -0.50)),
     "mouth_inner": ((0.24, 0.055, 0.055), (0.45, 0.70, 0.6, 0.30)),
     "nostril": ((0.10, 0.035, 0.03), (0.70, 0.40, 0.6, 0.35)),
 }
 SOFT_EDGED = ("lips", "brow", "hair", "nostril")
 HAIR_STREAKS = 0.22  # brightness swing of the hair's streaks
+SKIN_MOTTLE = (0.035, 0.05, 0.05)  # RGB swing of the skin's blotches (redder where green and blue dip)
 # Skin tone zones: (landmarks, radius in eye widths, RGB multiplier at the centre)
 SKIN_ZONES = (
     (("cheek_left", "cheek_right"), 0.9, (1.04, 0.91, 0.89)),  # flushed cheeks
@@ -371,6 +374,21 @@ def skin_tone(face) -> np.ndarray | None:
     return tone
 
 
+def skin_mottle(face) -> np.ndarray:
+    """(N, 3) multipliers around 1: blotches of a little more or less blood under the skin (a few
+    incommensurate waves over the rest shape, about an eye width across), so the skin is not an
+    even wax; 1 everywhere on a face without the eye corners."""
+    corners = ("eye_inner_corner_left", "eye_outer_corner_left")
+    if not _has(face, *corners):
+        return np.ones((len(face.vertices), 3))
+    scale = 2.0 * np.pi / np.linalg.norm(_point(face, corners[1]) - _point(face, corners[0]))
+    p = face.vertices * scale
+    wave = (np.sin(1.3 * p[:, 0] + 0.7 * p[:, 1] + 0.3 * p[:, 2]) * np.sin(0.9 * p[:, 1] - 1.1 * p[:, 2] + 1.7)
+            + 0.6 * np.sin(2.9 * p[:, 0] - 2.3 * p[:, 1] + 1.9 * p[:, 2] + 0.4)
+            + 0.4 * np.sin(-4.7 * p[:, 0] + 3.1 * p[:, 1] + 5.3 * p[:, 2] + 2.2)) / 2.0
+    return 1.0 + wave[:, None] * np.asarray(SKIN_MOTTLE)
+
+
 def hair_streaks(face) -> np.ndarray:
     """(N, 1) brightness of the hair colour: streaks running back from the hairline (a few
     incommensurate waves round the head's vertical axis), so the cap reads as combed hair."""
@@ -398,7 +416,7 @@ def skin_colors(face) -> np.ndarray | None:
     weights, tone = _part_weights(face), skin_tone(face)
     if not weights and tone is None:
         return None
-    skin = np.asarray(SKIN_COLOR) * (1.0 if tone is None else tone)
+    skin = np.asarray(SKIN_COLOR) * (1.0 if tone is None else tone * skin_mottle(face))
     if weights:
         colors = [PART_MATERIALS[key][0] * (hair_streaks(face) if key == "hair" else np.ones((1, 1)))
                   for key, _ in weights]
