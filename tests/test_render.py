@@ -991,6 +991,6 @@ def test_the_teeth_are_lit_only_as_far_as_the_lips_part():
     deformer = Deformer(face, rig)
     assert mouth_light(face, face.vertices) == 0.0
     assert mouth_light(face, deformer.deform({}, jaw=4.0)) == 1.0
-    assert 0.0 < mouth_light(face, deformer.deform({}, jaw=0.4)) < 1.0
+    assert 0.0 < mouth_light(face, deformer.deform({}, jaw=0.1)) < 0.5 < mouth_light(face, deformer.deform({}, jaw=0.3)) < 1.0
     assert mouth_light(Face("bare", np.eye(3), [[0, 1, 2]], {}), np.eye(3)) == 1.0
     assert PART_MATERIALS["teeth"][1][3] < 0 and PART_MATERIALS["tongue"][1][3] < 0

@@ -195,7 +195,8 @@ def _spiral_rate(v):
     """Euler-spiral rate c(v) of the face part of a row (turn angle = c u^2)."""
     jaw = smoothstep((-v - 1.0) / 4.5)
     top = smoothstep((v - 4.0) / 5.0)
-    return 0.047 + 0.004 * jaw + 0.006 * top
+    cheek = smoothstep((1.4 - v) / 1.6)  # below the eyes the face turns faster: rounder cheeks (the eyes keep their place)
+    return 0.042 + 0.005 * cheek + 0.004 * jaw + 0.008 * top
 
 
 def _row_width(v):
@@ -376,11 +377,11 @@ def feature_height(u, v, x, y, z):
     # nose: dorsum from the bridge to the tip, tip bulb, alae, columella
     t = np.clip((EYE_ROW + 0.1 - v) / (EYE_ROW + 0.1 + 0.1), 0.0, 1.0)  # 0 at bridge .. 1 at tip
     width = 0.28 + 0.22 * t
-    dorsum = (0.24 + 1.2 * t ** 1.15) * _gauss(au, width)
+    dorsum = (0.24 + 1.1 * t ** 1.15) * _gauss(au, width)
     dorsum *= np.where(v > EYE_ROW + 0.1, _gauss(v - EYE_ROW - 0.1, 0.45), 1.0)
     dorsum *= np.where(v < -0.1, _gauss(v + 0.1, 0.28), 1.0)
     h += dorsum
-    h += 0.42 * _bump(u, v, 0.0, -0.2, 0.3, 0.28)
+    h += 0.42 * _bump(u, v, 0.0, -0.25, 0.32, 0.36)
     h += 0.42 * _bump(u, v, 0.62, -0.45, 0.26, 0.22)
     h -= 0.1 * _bump(u, v, 0.84, -0.3, 0.12, 0.3)  # alar crease
     h += 0.25 * _bump(u, v, 0.0, -0.55, 0.14, 0.2)  # columella
