@@ -4,7 +4,7 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-from ..configfile import parse_toml
+from ..configfile import parse_toml, read_config_text
 from ..errors import ConfigError, ConfigErrors, FasError
 from .expression import parse_expression, split_key
 from .library import AULibrary, _line_finder
@@ -36,7 +36,7 @@ def lacking_aus(presets, library: AULibrary) -> dict[str, list[str]]:
 def agreement_errors(emotions_path, library: AULibrary) -> list[ConfigError]:
     """One ConfigError per preset of the emotions file that uses an AU `library` lacks (at the preset's line)."""
     path = Path(emotions_path)
-    text = path.read_text(encoding="utf-8")
+    text = read_config_text(path)
     line_of = _line_finder(text)
     errors = []
     for name, lacking in lacking_aus(load_emotions(path), library).items():
@@ -50,7 +50,7 @@ def load_emotions(path, library: AULibrary | None = None) -> Emotions:
     """Read emotion presets; with a library, drop (and warn about) AUs it lacks and keep the rest."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_config_text(path)
     except FileNotFoundError:
         raise ConfigError(path, None, None, "emotions file not found") from None
     data = parse_toml(text, path)

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
 
-from ..configfile import parse_toml
+from ..configfile import parse_toml, read_config_text
 from ..errors import ConfigError, ConfigErrors, FasError
 
 AU_MIN, AU_MAX = 1, 64
@@ -128,7 +128,7 @@ def load_library(path, muscle_names: Iterable[str] | None = None) -> AULibrary:
     """Read and validate an AU library file; ConfigError (file:line: field: message), ConfigErrors for several."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_config_text(path)
     except FileNotFoundError:
         raise ConfigError(path, None, None, "AU library file not found") from None
     return parse_library(text, path, muscle_names)

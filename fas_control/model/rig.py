@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..configfile import parse_toml
+from ..configfile import parse_toml, read_config_text
 from ..errors import ConfigError, ConfigErrors, FasError
 from .rig_types import DEFAULT_MARGIN, Jaw, Muscle, PointRef
 
@@ -498,7 +498,7 @@ def load_rig(path) -> Rig:
     """Read and validate a rig file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_config_text(path)
     except FileNotFoundError:
         raise FasError(f"rig file not found: {path}") from None
     except OSError as exc:

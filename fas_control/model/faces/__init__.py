@@ -10,7 +10,7 @@ from ...errors import ConfigError, FasError
 from ...paths import config_path
 from ..face import Face
 from ..rig import Rig, load_rig
-from ...configfile import key_lines, parse_toml
+from ...configfile import key_lines, parse_toml, read_config_text
 
 SPEC_HELP = "default | waters:PATH_TO_GEOFACE_FOLDER | mesh:PATH (with a rig)"
 
@@ -19,7 +19,7 @@ def read_landmarks(path, vertices: np.ndarray) -> dict[str, int]:
     """A landmarks TOML: name = vertex index, or name = [x, y, z] snapped to the nearest vertex."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_config_text(path)
     except FileNotFoundError:
         raise FasError(f"landmarks file not found: {path}") from None
     raw = parse_toml(text, path)
