@@ -12,10 +12,13 @@ FIXTURES = SHARED / "fixtures"
 TEST_OUTPUT = REPO / "test-output"
 
 # The user's own configs folder (fas_control/paths.py) must not change what the tests read or write.
+import atexit  # noqa: E402
 import os  # noqa: E402
+import shutil  # noqa: E402
 import tempfile  # noqa: E402
 
 os.environ["FAS_CONTROL_CONFIGS"] = tempfile.mkdtemp(prefix="fas-control-test-configs-")
+atexit.register(shutil.rmtree, os.environ["FAS_CONTROL_CONFIGS"], True)  # removed when the run ends
 
 
 @pytest.fixture(scope="session")
