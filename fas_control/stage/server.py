@@ -274,9 +274,14 @@ class StageServer(Output):
         """Store the face as it is now as AU `number` (atomic save, the old file kept as .bak)."""
         from fas_control.facs import record_au
 
-        path = self.pipeline.library_path
-        if path is None:
+        from fas_control.paths import writable_config  # never into the install tree
+
+        if self.pipeline.library_path is None:
             raise FasError("this face has no AU library to save into")
+        self.pipeline.library_path, note = writable_config(self.pipeline.library_path)
+        if note:
+            self.say(note)
+        path = self.pipeline.library_path
         activations, jaw = self.pipeline.activations()
         entry = record_au(path, number, activations, jaw, muscle_names=self.pipeline.deformer.muscle_names)
         self.pipeline.reload_library()
