@@ -19,6 +19,9 @@ import tempfile  # noqa: E402
 
 os.environ["FAS_CONTROL_CONFIGS"] = tempfile.mkdtemp(prefix="fas-control-test-configs-")
 atexit.register(shutil.rmtree, os.environ["FAS_CONTROL_CONFIGS"], True)  # removed when the run ends
+# Soundtracks play on the clock-only sink: the tests' own JACK server would otherwise look like a sound
+# card to PortAudio, whose JACK host API then aborts the process at exit once that server has stopped.
+os.environ["FAS_CONTROL_AUDIO"] = "clock"
 
 
 @pytest.fixture(scope="session")

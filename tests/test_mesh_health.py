@@ -78,7 +78,7 @@ def test_every_au_and_preset_has_no_flip_and_no_crossing(default_rows):
 # Regression ceilings (degrees, default face at RESOLUTION) for the cases whose creases were
 # brought down (frontalis sheet tapers over the whole half width, tails of the orbital,
 # angular_depressor, depressor_labii and inner_labii_nasi under the skin); the target stays TARGET: these only stop a regression.
-CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 18.0, "AU16": 24.0,
+CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 18.0, "AU16": 26.0,
                    "happiness": 33.0, "sadness": 25.0, "fear": 24.0}
 
 

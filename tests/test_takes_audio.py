@@ -3,7 +3,10 @@ export carries the audio in sync (the first sample with sound lands on the frame
 the player runs on a clock only without a sound card."""
 from __future__ import annotations
 
+import os
+
 import numpy as np
+
 import pytest
 import soundfile
 
@@ -55,13 +58,17 @@ def test_without_a_sound_card_the_player_keeps_time_on_a_clock(monkeypatch):
     assert 1_250_000_000 <= player.position_ns() < 1_250_000_000 + 5 * 10**9
 
 
-def test_this_machine_without_an_audio_device_says_why():
-    from fas_control.audio.player import sound_card_problem
+def test_clock_only_on_request_never_loads_portaudio():
+    """FAS_CONTROL_AUDIO=clock (set for the whole test run) gives the clock-only sink and says why,
+    without importing sounddevice (PortAudio would probe the tests' JACK server)."""
+    import subprocess
+    import sys
 
-    problem = sound_card_problem()
-    if problem is None:
-        pytest.skip("this machine has a sound card")  # not counted: the clock-only test above covers the sink
-    assert "PortAudio" in problem or "no audio output device" in problem
+    code = ("import sys; from fas_control.audio.player import open_player, sound_card_problem; "
+            "print(sound_card_problem()); print('sounddevice' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         env={**os.environ, "FAS_CONTROL_AUDIO": "clock"}).stdout.split()
+    assert out == ["FAS_CONTROL_AUDIO=clock", "False"]
 
 
 @pytest.mark.render

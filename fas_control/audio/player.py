@@ -5,6 +5,7 @@ one, else a clock-only sink that keeps the same time on the monotonic clock, so 
 from __future__ import annotations
 
 import logging
+import os
 import threading
 import time
 
@@ -15,8 +16,13 @@ from .soundtrack import Soundtrack
 log = logging.getLogger("fas_control.audio")
 
 
+AUDIO_ENV = "FAS_CONTROL_AUDIO"  # "clock": never open a sound card (PortAudio is not even loaded)
+
+
 def sound_card_problem() -> str | None:
     """Why audio cannot go to a sound card here (None: it can)."""
+    if os.environ.get(AUDIO_ENV, "").lower() == "clock":
+        return f"{AUDIO_ENV}=clock"
     try:
         import sounddevice
     except OSError as exc:  # PortAudio missing
