@@ -8,7 +8,8 @@ import shutil
 import tempfile
 import threading
 import time
-import tty
+
+from .pty_link import plug_pty, unplug_pty
 
 
 class PtyDevice:
@@ -30,13 +31,7 @@ class PtyDevice:
         with self._lock:
             if self.plugged:
                 return
-            master, slave = os.openpty()
-            tty.setraw(slave)
-            tty.setraw(master)
-            self.master, self._slave = master, slave
-            tmp = self.path + ".new"
-            os.symlink(os.ttyname(slave), tmp)
-            os.replace(tmp, self.path)
+            self.master, self._slave = plug_pty(self.path, raw_master=True)
             self.plugged = True
 
     def unplug(self) -> None:
@@ -45,15 +40,7 @@ class PtyDevice:
             if not self.plugged:
                 return
             self.plugged = False
-            try:
-                os.unlink(self.path)
-            except FileNotFoundError:
-                pass
-            for fd in (self.master, self._slave):
-                try:
-                    os.close(fd)
-                except OSError:
-                    pass
+            unplug_pty(self.path, self.master, self._slave)
             self.master = self._slave = None
 
     def reply(self, data: bytes) -> None:

@@ -9,13 +9,13 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
-import tty
 
 import numpy as np
 
 from fas_control.devices.protocols import encode_cobs_frame
 
 from .gestures import Flood, Garbage
+from .pty_link import plug_pty, unplug_pty
 from .scripts import BadReport, ScriptedBox
 
 
@@ -46,13 +46,7 @@ class SerialBox(ScriptedBox):
         with self._lock:
             if self.plugged:
                 return
-            master, slave = os.openpty()
-            tty.setraw(slave)
-            os.set_blocking(master, False)
-            self.master, self._slave = master, slave
-            tmp = self.path + ".new"
-            os.symlink(os.ttyname(slave), tmp)
-            os.replace(tmp, self.path)
+            self.master, self._slave = plug_pty(self.path, blocking=False)
             self.plugged = True
             if self.protocol == "cobs":
                 self.write(b"\x00")  # resynchronise the reader's framing
@@ -65,15 +59,7 @@ class SerialBox(ScriptedBox):
             if not self.plugged:
                 return
             self.plugged = False
-            try:
-                os.unlink(self.path)
-            except FileNotFoundError:
-                pass
-            for fd in (self.master, self._slave):
-                try:
-                    os.close(fd)
-                except OSError:
-                    pass
+            unplug_pty(self.path, self.master, self._slave)
             self.master = self._slave = None
 
     def close(self) -> None:
