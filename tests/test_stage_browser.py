@@ -152,7 +152,8 @@ def test_three_pages_and_the_demo_devices(tmp_path, browser):
             page.wait("document.querySelectorAll('.strip').length > 5")
         status = live.wait_status(lambda s: s["pages"] == 3 and s["devices"]["faders"]["events"] > 0)
         assert status["devices"]["stage"]["detail"] == "3 stage page(s) open"
-        assert pages[0].wait("document.querySelector('.dev[data-alias=faders] .state').textContent") == "connected"
+        # the page may still show the state from before the box connected: wait for it to say so
+        assert pages[0].wait("document.querySelector('.dev[data-alias=faders] .state')?.textContent === 'connected'")
     finally:
         assert live.stop() == 0, "".join(live.lines)
 
