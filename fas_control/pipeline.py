@@ -225,16 +225,21 @@ def frames_from_marks(items: Iterable[ControlEvent | FrameMark], pipeline: Pipel
                       first_ns: int | None = None) -> Iterator[tuple[int, int, np.ndarray]]:
     """Replay a live take exactly: the events logged before each frame mark are that frame's batch
     (fed as the live loop fed them, pipeline.feed_frame), one frame at each logged frame mark."""
+    for mark in states_from_marks(items, pipeline):
+        if first_ns is None or mark.t_ns >= first_ns:
+            yield mark.k, mark.t_ns, pipeline.vertices()
+
+
+def states_from_marks(items: Iterable[ControlEvent | FrameMark], pipeline: Pipeline) -> Iterator[FrameMark]:
+    """Feed a live take's events in the batches the live loop applied them and tick at each frame mark;
+    yields each FrameMark with `pipeline.state` as the live loop had it then (nothing is deformed)."""
     batch: list[ControlEvent] = []
     for item in items:
-        if isinstance(item, BatchMark):  # with actuators the live loop applied this batch on arrival
+        if isinstance(item, (FrameMark, BatchMark)):  # BatchMark: with actuators, applied on arrival
             feed_frame(pipeline, batch)
             batch = []
-        elif isinstance(item, FrameMark):
-            feed_frame(pipeline, batch)
-            batch = []
-            pipeline.tick(item.t_ns)
-            if first_ns is None or item.t_ns >= first_ns:
-                yield item.k, item.t_ns, pipeline.vertices()
+            if isinstance(item, FrameMark):
+                pipeline.tick(item.t_ns)
+                yield item
         else:
             batch.append(item)

@@ -242,8 +242,7 @@ def bake(pass_log, base: Track, layering: Layering, base_path, mapping=None, fac
     (clock_log: the take times the soundtrack's clock gave live, per frame time)."""
     from fas_control.logs import read_source
     from fas_control.logs.replay import build_pipeline, frame_origin
-    from fas_control.logs.take import BatchMark, FrameMark
-    from fas_control.pipeline import feed_frame
+    from fas_control.pipeline import states_from_marks
 
     take = read_source(pass_log)
     pipeline, _ = build_pipeline(take, mapping_path=mapping, face_spec=face)
@@ -253,20 +252,12 @@ def bake(pass_log, base: Track, layering: Layering, base_path, mapping=None, fac
         engine.clock = lambda t: engine.position_without_clock(t)  # a time live did not ask about
     origin = frame_origin(take, float(take.header.get("fps") or 60.0))
     times, ks, rows, passes, positions = [], [], [], [], []
-    batch = []
-    for item in take.marked_items():
-        if isinstance(item, (FrameMark, BatchMark)):
-            feed_frame(pipeline, batch)
-            batch = []
-            if isinstance(item, FrameMark):
-                pipeline.tick(item.t_ns)
-                times.append(item.t_ns - origin)
-                ks.append(item.k)
-                rows.append(state_channels(pipeline.state))
-                passes.append(engine.pass_index(item.t_ns))
-                positions.append(engine.position(item.t_ns))
-        else:
-            batch.append(item)
+    for mark in states_from_marks(take.marked_items(), pipeline):
+        times.append(mark.t_ns - origin)
+        ks.append(mark.k)
+        rows.append(state_channels(pipeline.state))
+        passes.append(engine.pass_index(mark.t_ns))
+        positions.append(engine.position(mark.t_ns))
     if not rows:
         raise FasError(f"{pass_log}: the pass has no frames (it ended before the first)")
     names = sorted({n for row in rows for n in row} | set(base.channels))

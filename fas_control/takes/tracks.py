@@ -128,27 +128,18 @@ def open_pipeline(path, mapping=None, face=None):
 def track_from_take(path, fps: float | None = None, mapping=None, face=None) -> Track:
     """The take's channels per frame: its own live frames when it has them (the values the live
     loop showed), else the fps grid (default 60). Nothing is deformed."""
-    from fas_control.logs.take import BatchMark, FrameMark
-    from fas_control.pipeline import feed_frame
     from fas_control.logs.replay import frame_origin, state_frames, uses_frame_marks
+    from fas_control.pipeline import states_from_marks
 
     take, pipeline = open_pipeline(path, mapping, face)
     fps = float(fps or take.header.get("fps") or 60.0)
     times, ks, rows = [], [], []
     if uses_frame_marks(take, fps):
         origin = frame_origin(take, fps)
-        batch = []
-        for item in take.marked_items():
-            if isinstance(item, (FrameMark, BatchMark)):
-                feed_frame(pipeline, batch)
-                batch = []
-                if isinstance(item, FrameMark):
-                    pipeline.tick(item.t_ns)
-                    times.append(item.t_ns - origin)
-                    ks.append(item.k)
-                    rows.append(state_channels(pipeline.state))
-            else:
-                batch.append(item)
+        for mark in states_from_marks(take.marked_items(), pipeline):
+            times.append(mark.t_ns - origin)
+            ks.append(mark.k)
+            rows.append(state_channels(pipeline.state))
     else:
         origin = frame_origin(take, fps)
         for k, t, state in state_frames(take, pipeline, fps):
