@@ -4,10 +4,10 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-from ..configfile import parse_toml, read_config_text
+from ..configfile import key_lines, parse_toml, read_config_text
 from ..errors import ConfigError, ConfigErrors, FasError
 from .expression import parse_expression, split_key
-from .library import AULibrary, _line_finder
+from .library import AULibrary
 
 
 class MissingAUWarning(UserWarning):
@@ -37,10 +37,10 @@ def agreement_errors(emotions_path, library: AULibrary) -> list[ConfigError]:
     """One ConfigError per preset of the emotions file that uses an AU `library` lacks (at the preset's line)."""
     path = Path(emotions_path)
     text = read_config_text(path)
-    line_of = _line_finder(text)
+    lines = key_lines(text)
     errors = []
     for name, lacking in lacking_aus(load_emotions(path), library).items():
-        errors.append(ConfigError(path, line_of("emotion", name) or line_of(f"emotion.{name}"), f"emotion.{name}",
+        errors.append(ConfigError(path, lines.line("emotion", name), f"emotion.{name}",
                                   f"uses AU {', '.join(lacking)}, which AU library {library.path or library.rig} "
                                   f"(rig '{library.rig}') lacks; every shipped library must have every preset AU"))
     return errors
@@ -54,10 +54,10 @@ def load_emotions(path, library: AULibrary | None = None) -> Emotions:
     except FileNotFoundError:
         raise ConfigError(path, None, None, "emotions file not found") from None
     data = parse_toml(text, path)
-    line_of = _line_finder(text)
+    lines = key_lines(text)
     table = data.get("emotion")
     if not isinstance(table, dict) or not table:
-        raise ConfigError(path, line_of("emotion"), "emotion", "expected a table [emotion] of name = \"6+12\"")
+        raise ConfigError(path, lines.line("emotion"), "emotion", "expected a table [emotion] of name = \"6+12\"")
     presets, missing, errors = {}, {}, []
     for name, expression in table.items():
         if isinstance(expression, dict) and "aus" in expression:
@@ -65,13 +65,13 @@ def load_emotions(path, library: AULibrary | None = None) -> Emotions:
         try:
             aus = parse_expression(expression)
         except FasError as exc:   # collected: every bad preset is reported at once
-            errors.append(ConfigError(path, line_of("emotion", name) or line_of(f"emotion.{name}"),
+            errors.append(ConfigError(path, lines.line("emotion", name),
                                       f"emotion.{name}", str(exc)))
             continue
         if library is not None:
             lacking = lacking_aus({name: aus}, library).get(name)
             if lacking:
-                message = (f"{path}:{line_of('emotion', name) or line_of(f'emotion.{name}')}: emotion '{name}' "
+                message = (f"{path}:{lines.line('emotion', name)}: emotion '{name}' "
                            f"uses AU {', '.join(lacking)}, which library '{library.rig}' cannot produce; "
                            "using the rest")
                 warnings.warn(message, MissingAUWarning, stacklevel=2)

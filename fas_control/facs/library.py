@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
 
-from ..configfile import parse_toml, read_config_text
+from ..configfile import key_lines, parse_toml, read_config_text
 from ..errors import ConfigError, ConfigErrors, FasError
 
 AU_MIN, AU_MAX = 1, 64
@@ -96,34 +96,6 @@ def validate_entry(entry: AUEntry, muscle_names: Iterable[str] | None = None) ->
     return problems
 
 
-def _line_finder(text: str):
-    """A function (table, key) -> 1-based line of `key` inside TOML table `[table]` (or its header)."""
-    lines = text.splitlines()
-    header_re = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
-
-    def norm(name: str) -> str:
-        return ".".join(p.strip().strip('"').strip("'") for p in name.split("."))
-
-    def find(table: str | None, key: str | None = None) -> int | None:
-        current, header_line = None, None
-        for i, line in enumerate(lines, 1):
-            m = header_re.match(line)
-            if m:
-                current = norm(m.group(1))
-                if current == table and key is None:
-                    return i
-                if current == table:
-                    header_line = i
-                continue
-            if current == table and key is not None and re.match(rf"^\s*[\"']?{re.escape(key)}[\"']?\s*=", line):
-                return i
-            if current == table and key is not None and "=" in line and re.search(rf"\b{re.escape(key)}\b\s*=", line):
-                return i
-        return header_line
-
-    return find
-
-
 def load_library(path, muscle_names: Iterable[str] | None = None) -> AULibrary:
     """Read and validate an AU library file; ConfigError (file:line: field: message), ConfigErrors for several."""
     path = Path(path)
@@ -138,41 +110,39 @@ def parse_library(text: str, path, muscle_names: Iterable[str] | None = None) ->
     """Parse library TOML text (`path` is only for messages)."""
     path = Path(path)
     data = parse_toml(text, path)
-    line_of = _line_finder(text)
+    lines = key_lines(text)
     rig = data.get("rig")
     if not isinstance(rig, str) or not rig:
-        raise ConfigError(path, line_of(None, "rig"), "rig", "must name the rig (a non-empty string)")
+        raise ConfigError(path, lines.line("rig"), "rig", "must name the rig (a non-empty string)")
     table = data.get("au", {})
     if not isinstance(table, dict):
-        raise ConfigError(path, line_of(None, "au"), "au", "must be a table of AU numbers")
+        raise ConfigError(path, lines.line("au"), "au", "must be a table of AU numbers")
     muscle_names = list(muscle_names) if muscle_names is not None else None
     aus: dict[int, AUEntry] = {}
     errors: list[ConfigError] = []   # every problem in the file, reported at once
     for key, body in table.items():
         where = f"au.{key}"
         if not re.fullmatch(r"\d+", key) or not AU_MIN <= int(key) <= AU_MAX:
-            errors.append(ConfigError(path, line_of(where), where, f"AU number must be {AU_MIN}..{AU_MAX}"))
+            errors.append(ConfigError(path, lines.line("au", key), where, f"AU number must be {AU_MIN}..{AU_MAX}"))
             continue
         if not isinstance(body, dict):
-            errors.append(ConfigError(path, line_of(None, key), where, "must be a table"))
+            errors.append(ConfigError(path, lines.line("au", key), where, "must be a table"))
             continue
         unknown = set(body) - {"name", "muscles", "jaw", "unilateral"}
         if unknown:
             k = sorted(unknown)[0]
-            errors.append(ConfigError(path, line_of(where, k), f"{where}.{k}",
+            errors.append(ConfigError(path, lines.line("au", key, k), f"{where}.{k}",
                                       "unknown field (known: name, muscles, jaw, unilateral)"))
             continue
         muscles = body.get("muscles", {})
         if not isinstance(muscles, dict):
-            errors.append(ConfigError(path, line_of(where, "muscles"), f"{where}.muscles", "must be a table muscle = value"))
+            errors.append(ConfigError(path, lines.line("au", key, "muscles"), f"{where}.muscles", "must be a table muscle = value"))
             continue
         entry = AUEntry(int(key), body.get("name", default_au_name(int(key))),
                         {str(m): v for m, v in muscles.items()}, body.get("jaw", 0.0), body.get("unilateral"))
         problems = validate_entry(entry, muscle_names)
         for fld, message in problems:
-            sub = fld.split(".", 1)[-1]
-            line = line_of(where, sub) or line_of(f"{where}.muscles", sub) or line_of(where)
-            errors.append(ConfigError(path, line, f"{where}.{fld}", message))
+            errors.append(ConfigError(path, lines.line("au", key, *fld.split(".", 1)), f"{where}.{fld}", message))
         if problems:
             continue
         aus[entry.number] = AUEntry(entry.number, entry.name,

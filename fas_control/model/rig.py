@@ -2,13 +2,12 @@
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from ..configfile import parse_toml, read_config_text
+from ..configfile import key_lines, parse_toml, read_config_text
 from ..errors import ConfigError, ConfigErrors, FasError
 from .rig_types import DEFAULT_MARGIN, Jaw, Muscle, PointRef
 
@@ -204,31 +203,29 @@ def umeyama(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray, f
 # ---------------------------------------------------------------- loading and validation
 
 class _Lines:
-    """Finds the line of a key inside the TOML text (tomllib does not keep positions)."""
+    """Lines of the rig's tables and keys, from the one TOML line finder (configfile.KeyLines). A
+    table is named by its first line, as `_muscle` and `_jaw` pass it back to `key`."""
 
     def __init__(self, text: str):
-        self.lines = text.splitlines()
-        self.headers = [(i + 1, l.strip()) for i, l in enumerate(self.lines) if re.match(r"\s*\[", l)]
-        self.muscle_starts = [n for n, h in self.headers if re.fullmatch(r"\[\[\s*muscle\s*\]\]", h)]
-
-    def _block_end(self, start: int) -> int:
-        later = [n for n, _ in self.headers if n > start]
-        return later[0] - 1 if later else len(self.lines)
+        self.keys = key_lines(text)
+        self.paths: dict[int, tuple] = {}  # a table's first line -> its path in the file
+        self.muscle_starts = []
+        while ("muscle", len(self.muscle_starts)) in self.keys:
+            path = ("muscle", len(self.muscle_starts))
+            self.muscle_starts.append(self.keys[path])
+            self.paths.setdefault(self.keys[path], path)
 
     def key(self, name: str, start: int = 0) -> int:
-        """Line (1-based) of `name =` in the block that starts at `start` (0: top level)."""
-        end = self._block_end(start) if start else (self.headers[0][0] - 1 if self.headers else len(self.lines))
-        pattern = re.compile(rf'\s*["\']?{re.escape(name)}["\']?\s*=')
-        for i in range(start, end):
-            if pattern.match(self.lines[i]):
-                return i + 1
-        return start or 0
+        """Line of `name` in the table that starts at line `start` (0: top level), else `start`."""
+        path = self.paths.get(start, ()) if start else ()
+        return self.keys.get(path + (name,)) or start or 0
 
     def table(self, name: str) -> int:
-        for n, h in self.headers:
-            if re.fullmatch(rf"\[\s*{re.escape(name)}\s*\]", h):
-                return n
-        return 0
+        """First line of the top-level table `name` ([name] or name = { ... }), else 0."""
+        line = self.keys.get((name,), 0)
+        if line:
+            self.paths.setdefault(line, (name,))
+        return line
 
 
 class _Checker:
