@@ -10,8 +10,6 @@ from pathlib import Path
 
 from .errors import ConfigError
 
-_NON_FINITE = re.compile(r"(?<![\w.\"'])[+-]?(?:nan|inf)(?![\w\"'])")
-_STRINGS = re.compile(r"\"(?:[^\"\\]|\\.)*\"|'[^']*'")
 
 
 def read_config_text(path) -> str:
@@ -36,31 +34,24 @@ def parse_toml(text: str, path) -> dict:
         raise ConfigError(path, int(found.group(1)) if found else None, None, f"not valid TOML: {exc}") from None
     except RecursionError:
         raise ConfigError(path, None, None, "not valid TOML: nested too deeply to read") from None
-    where = _non_finite_key(data)
-    if where is not None:
-        raise ConfigError(path, _non_finite_line(text), where, "must be a finite number (nan and inf are not allowed)")
+    found = _non_finite_key(data)
+    if found is not None:
+        where, keys = found
+        raise ConfigError(path, KeyLines(text).line(*keys), where, "must be a finite number (nan and inf are not allowed)")
     return data
 
 
-def _non_finite_key(value, prefix: str = "") -> str | None:
-    """The dotted key of the first nan/inf in a parsed document, else None (iterative: any depth)."""
-    stack = [(prefix, value)]
+def _non_finite_key(value) -> tuple[str, tuple] | None:
+    """(dotted key, path) of the first nan/inf in a parsed document, else None (iterative: any depth)."""
+    stack = [("", (), value)]
     while stack:
-        key, item = stack.pop()
+        key, keys, item = stack.pop()
         if isinstance(item, float) and not math.isfinite(item):
-            return key or "value"
+            return key or "value", keys
         if isinstance(item, dict):
-            stack.extend((f"{key}.{k}" if key else str(k), v) for k, v in reversed(list(item.items())))
+            stack.extend((f"{key}.{k}" if key else str(k), keys + (k,), v) for k, v in reversed(list(item.items())))
         elif isinstance(item, list):
-            stack.extend((f"{key}[{i}]", v) for i, v in reversed(list(enumerate(item))))
-    return None
-
-
-def _non_finite_line(text: str) -> int | None:
-    for number, line in enumerate(text.splitlines(), 1):
-        code = _STRINGS.sub('""', line).split("#", 1)[0]
-        if _NON_FINITE.search(code):
-            return number
+            stack.extend((f"{key}[{i}]", keys + (i,), v) for i, v in reversed(list(enumerate(item))))
     return None
 
 

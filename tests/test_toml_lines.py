@@ -271,3 +271,11 @@ def test_every_path_of_a_written_document_has_its_line(seed):
     lines = key_lines(text)
     missing = [where for where in _paths(tomllib.loads(text)) if where not in lines]
     assert missing == [], text
+
+
+def test_a_non_finite_number_is_reported_at_its_own_key():
+    from fas_control.configfile import parse_toml
+
+    text = 'note = """\nnan or inf in a text\n"""\n[[binding]]\nscale = 1\n[[binding]]\npoints = [\n  0.5,\n  nan,\n]\n'
+    with pytest.raises(ConfigError, match=r"^m\.toml:9: binding\[1\]\.points\[1\]: must be a finite number"):
+        parse_toml(text, "m.toml")
