@@ -279,3 +279,16 @@ def test_a_non_finite_number_is_reported_at_its_own_key():
     text = 'note = """\nnan or inf in a text\n"""\n[[binding]]\nscale = 1\n[[binding]]\npoints = [\n  0.5,\n  nan,\n]\n'
     with pytest.raises(ConfigError, match=r"^m\.toml:9: binding\[1\]\.points\[1\]: must be a finite number"):
         parse_toml(text, "m.toml")
+
+
+def test_mapping_bindings_written_as_an_inline_array_name_their_own_lines():
+    from fas_control.mapping import parse_mapping
+
+    text = ('binding = [\n'
+            '  { control = "box.ch1.cc1", target = "AU12" },\n'
+            '  { control = "box.ch1.cc2", target = "AU12", curv = "gamma" },\n'
+            ']\n'
+            '[devices]\nbox = { spec = "sim:midi" }\n')
+    with pytest.raises(ConfigErrors) as info:
+        parse_mapping(text, "m.toml")
+    assert str(info.value).startswith("m.toml:3: binding 'box.ch1.cc2': curv: unknown key"), str(info.value)
