@@ -106,7 +106,7 @@ class _Scanner:
                     section = self.header()
                 elif self.pos < len(self.text) and self.text[self.pos] not in "\n#":
                     self.key_value(section)
-            except (AttributeError, ValueError, IndexError, tomllib.TOMLDecodeError):
+            except (AttributeError, ValueError, IndexError, RecursionError, tomllib.TOMLDecodeError):
                 pass  # not TOML we can read: skip the line
             self.end_of_line()
 

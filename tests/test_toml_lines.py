@@ -292,3 +292,9 @@ def test_mapping_bindings_written_as_an_inline_array_name_their_own_lines():
     with pytest.raises(ConfigErrors) as info:
         parse_mapping(text, "m.toml")
     assert str(info.value).startswith("m.toml:3: binding 'box.ch1.cc2': curv: unknown key"), str(info.value)
+
+
+@pytest.mark.parametrize("text", ["x = " + "{a = " * 3000 + "1" + "}" * 3000, "x = " + "[" * 3000,
+                                  'a = "no end\n[t\nk = { q = \n', "= 1\n[[]]\n'", "\x00\x01 = = ]]"])
+def test_text_that_is_not_toml_gives_lines_without_raising(text):
+    assert isinstance(key_lines(text), dict)
