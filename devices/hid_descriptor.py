@@ -3,7 +3,8 @@
 The parser follows the HID 1.11 spec (section 6.2.2: short and long items, global state with
 Push/Pop, local usages and usage ranges, extended 32-bit usages). The layout keeps only what we
 read: variable (non-array) input fields of the Generic Desktop axes (X Y Z Rx Ry Rz Slider Dial
-Wheel), Simulation rudder/throttle, and the Button page.
+Wheel), Simulation rudder/throttle, the Consumer page's AC Pan (a mouse's horizontal wheel), and the
+Button page.
 
 Names are unique per report: `x`, `y`, a second `x` in the same report is `x2`, a second Button 1 in
 another input item of the same report `button1_2`. When more than one report carries fields (composite
@@ -17,12 +18,12 @@ from dataclasses import dataclass, replace
 
 from fas_control.events import ABS, BUTTON, REL, ControlEvent
 
-GENERIC_DESKTOP, SIMULATION, BUTTON_PAGE = 0x01, 0x02, 0x09
+GENERIC_DESKTOP, SIMULATION, BUTTON_PAGE, CONSUMER = 0x01, 0x02, 0x09, 0x0C
 AXIS_NAMES = {
     (GENERIC_DESKTOP, 0x30): "x", (GENERIC_DESKTOP, 0x31): "y", (GENERIC_DESKTOP, 0x32): "z",
     (GENERIC_DESKTOP, 0x33): "rx", (GENERIC_DESKTOP, 0x34): "ry", (GENERIC_DESKTOP, 0x35): "rz",
     (GENERIC_DESKTOP, 0x36): "slider", (GENERIC_DESKTOP, 0x37): "dial", (GENERIC_DESKTOP, 0x38): "wheel",
-    (SIMULATION, 0xBA): "rudder", (SIMULATION, 0xBB): "throttle",
+    (SIMULATION, 0xBA): "rudder", (SIMULATION, 0xBB): "throttle", (CONSUMER, 0x238): "pan",
 }
 _RELATIVE, _NULL_STATE = 0x04, 0x40  # main-item flag bits
 

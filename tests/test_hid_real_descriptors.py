@@ -15,22 +15,23 @@ FIXTURES = Path(__file__).resolve().parent / "fixtures" / "hid"
 BUTTONS = lambda rid, first_bit, count, prefix="": [  # noqa: E731
     (f"{prefix}button{i + 1}", first_bit + i, 1) for i in range(count)]
 EXPECTED = {
-    # one report carries what we read (26: 5 buttons, X/Y and wheel 16 bits each); report 31 is
-    # only AC Pan, report 18 and 23 are feature reports: names stay plain
+    # report 26: 5 buttons, X/Y, wheel and AC Pan (16 bits each); report 31 has AC Pan again;
+    # 18 and 23 are feature reports
     "microsoft-2.4ghz-transceiver-v9.0-045e-07a5.hid": {
-        26: BUTTONS(26, 8, 5) + [("x", 16, 16), ("y", 32, 16), ("wheel", 48, 16)],
-        31: [],
+        26: BUTTONS(26, 8, 5, "r26.") + [("r26.x", 16, 16), ("r26.y", 32, 16), ("r26.wheel", 48, 16),
+                                         ("r26.pan", 64, 16)],
+        31: [("r31.pan", 8, 16)],
     },
-    # the buttons and the wheel in report 1, the pointer in report 2 (12-bit X/Y), media keys in 3
+    # the buttons, the wheel and AC Pan in report 1, the pointer in report 2 (12-bit X/Y), media keys in 3
     "mi-dongle-mi-wireless-mouse-2717-003b.hid": {
-        1: BUTTONS(1, 8, 5, "r1.") + [("r1.wheel", 16, 8)],
+        1: BUTTONS(1, 8, 5, "r1.") + [("r1.wheel", 16, 8), ("r1.pan", 24, 8)],
         2: [("r2.x", 8, 12), ("r2.y", 20, 12)],
         3: [],
     },
     # the mouse report 1 and the touch report 8 both have button 1-3 (the old shared names lost
     # report 8's); 3, 4 and 6 are vendor input reports
     "dell-touchpad-044e-1220.hid": {
-        1: BUTTONS(1, 8, 3, "r1.") + [("r1.x", 16, 8), ("r1.y", 24, 8), ("r1.wheel", 32, 8)],
+        1: BUTTONS(1, 8, 3, "r1.") + [("r1.x", 16, 8), ("r1.y", 24, 8), ("r1.wheel", 32, 8), ("r1.pan", 40, 8)],
         8: [("r8.x", 16, 16), ("r8.y", 32, 16)] + BUTTONS(8, 72, 3, "r8."),
         3: [], 4: [], 6: [],
     },
