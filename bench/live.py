@@ -124,16 +124,23 @@ def render_sizes(face, frames: int) -> list[dict]:
 # --- the per-frame breakdown ---------------------------------------------------------------------
 def frame_normals(renderer, normals):
     """The VertexNormals call Renderer.render makes each frame: `area_sums` (not normalised, float32)
-    on its own GL path with "area" weighting, else the normalised `__call__`."""
+    on its own GL path with "area" weighting, else the normalised `__call__`; for a skin cut into a
+    per-frame and a static part (render/split.py), the per-frame part's normals."""
+    split = getattr(renderer, "_split", None)
+    if split is not None:
+        return lambda vertices: renderer._split_normals(np.take(vertices, split.drawn, axis=0))
     fast = getattr(renderer, "_draw", None) is not None and hasattr(normals, "area_sums")
     return normals.area_sums if fast and normals.weighting == "area" else normals
 
 
 def breakdown(resolution: int | None, size: int, frames: int, view: str = "front") -> dict:
     """deform (sum), normals, render (normals included) in ms at `size` for the default face, with
-    the skin shading and, as the same run's baseline, the plain metallic-roughness one ("pbr")."""
+    the skin shading and, as the same run's baselines, the plain metallic-roughness one ("pbr") and
+    the whole skin redrawn every frame ("whole": Renderer(moving=False), the renderer before the
+    moving/static cut of render/split.py)."""
     from fas_control.model import Deformer, load_face
     from fas_control.render import Renderer, VertexNormals
+    from fas_control.render.split import movable_vertices
 
     face, rig = load_face("default", resolution=resolution)
     deformer = Deformer(face, rig, combine="sum")
@@ -144,16 +151,23 @@ def breakdown(resolution: int | None, size: int, frames: int, view: str = "front
         poses.append((acts, 1.0 + 0.8 * np.sin(0.2 * k)))
     deform_ms = median_ms(lambda i: deformer.deform(*poses[i % len(poses)]), max(frames, 50))
     shapes = [deformer.deform(*p) for p in poses]
-    with Renderer(face, size, size, view=view) as renderer, \
-            Renderer(face, size, size, view=view, shading="pbr") as plain:
+    moving = movable_vertices(deformer)  # what the live loop hands its renderer
+    with Renderer(face, size, size, view=view, moving=moving) as renderer, \
+            Renderer(face, size, size, view=view, shading="pbr", moving=moving) as plain, \
+            Renderer(face, size, size, view=view, moving=False) as whole:
         weighting = getattr(getattr(renderer, "_normals", None), "weighting", "area")
         normals = frame_normals(renderer, VertexNormals(face.faces, len(face.vertices), weighting=weighting))
-        normals_ms = median_ms(lambda i: normals(shapes[i % len(shapes)]), max(frames, 50))
-        (render_ms, render_cpu), (pbr_ms, pbr_cpu) = interleaved_ms(
-            [lambda i: renderer.render(shapes[i % len(shapes)]), lambda i: plain.render(shapes[i % len(shapes)])],
-            frames)
+        whole_normals = frame_normals(whole, VertexNormals(face.faces, len(face.vertices), weighting=weighting))
+        normals_ms, whole_normals_ms = (t for t, _ in interleaved_ms(
+            [lambda i: normals(shapes[i % len(shapes)]), lambda i: whole_normals(shapes[i % len(shapes)])],
+            max(frames, 50)))
+        (render_ms, render_cpu), (pbr_ms, pbr_cpu), (whole_ms, whole_cpu) = interleaved_ms(
+            [lambda i: renderer.render(shapes[i % len(shapes)]), lambda i: plain.render(shapes[i % len(shapes)]),
+             lambda i: whole.render(shapes[i % len(shapes)])], frames)
+        share = getattr(renderer, "split_share", None)
     return {"vertices": len(face.vertices), "resolution": resolution, "deform": deform_ms, "normals": normals_ms,
-            "render": render_ms, "render_pbr": pbr_ms, "render_cpu": render_cpu, "pbr_cpu": pbr_cpu}
+            "render": render_ms, "render_pbr": pbr_ms, "render_cpu": render_cpu, "pbr_cpu": pbr_cpu,
+            "render_whole": whole_ms, "whole_cpu": whole_cpu, "whole_normals": whole_normals_ms, "share": share}
 
 
 def print_breakdown(parts, period_ms: float) -> None:
@@ -171,6 +185,19 @@ def print_breakdown(parts, period_ms: float) -> None:
               f"{p['render_cpu']:6.2f} {p['pbr_cpu']:7.2f} "
               f"{total:8.2f} {1e3 / total:7.1f} {1e3 / pipelined:9.1f} "
               f"{'yes' if total <= BUDGET_MS else 'no':>7s} {'yes' if total <= period_ms else 'no':>7s}")
+    print("whole skin redrawn every frame (Renderer(moving=False), same run: the baseline of the moving/static cut):")
+    print(f"{'vertices':>9s} {'cut':>6s} {'normals':>8s} {'whole':>8s} {'render':>8s} {'(draw)':>8s} {'whole':>8s} "
+          f"{'cut/whole':>9s} {'cpu':>6s} {'whole cpu':>9s} {'total':>8s} {'whole':>8s}")
+    for p in parts:
+        if "render_whole" not in p:
+            continue
+        share = "-" if p["share"] is None else f"{p['share']:.2f}"
+        print(f"{p['vertices']:9d} {share:>6s} {p['normals']:8.2f} {p['whole_normals']:8.2f} {p['render']:8.2f} "
+              f"{p['render'] - p['normals']:8.2f} {p['render_whole']:8.2f} {p['render'] / p['render_whole']:9.2f} "
+              f"{p['render_cpu']:6.2f} {p['whole_cpu']:9.2f} {p['deform'] + p['render']:8.2f} "
+              f"{p['deform'] + p['render_whole']:8.2f}")
+    print("  cut = share of the skin's triangles drawn per frame (render/split.py; the rest is in the backdrop);")
+    print("  normals / whole = the per-frame normals of the cut / of the whole skin; total / whole = deform + render")
     print("  render = Renderer.render (normals + upload + draw + readback), skin shading; (draw) = render - normals;")
     print("  pbr = the same with the plain metallic-roughness shading (the baseline); skin/pbr = their ratio;")
     print("  cpu, pbr cpu = CPU ms per render summed over this process's threads (llvmpipe draws on several)")

@@ -291,6 +291,7 @@ class FaceDraw:
         shader_sources(lighting, 1, shading)  # refuse unknown names before any GL work
         scene = face_scene.scene
         self._meshes, self.programs, self._framebuffers, self._renderbuffers = [], [], [], []
+        self._split_mesh, self._split_fb = None, None  # set_split: the per-frame part of the skin
         try:
             self._build(GL, face_scene, scene)
         except BaseException:
@@ -323,6 +324,8 @@ class FaceDraw:
                 mesh = _Mesh(GL, positions, normals, colors, faces, dynamic=dynamic,
                              materials=materials.get(node.mesh.name))
                 mesh.cull = not primitive.material.doubleSided
+                if dynamic:  # kept for set_split, which cuts the skin into a per-frame and a static mesh
+                    self._skin_arrays = (colors, materials.get(node.mesh.name), np.asarray(faces))
                 self._meshes.append(mesh)
                 # a program per mesh, its uniforms set once: no uniform calls per frame; static
                 # meshes are drawn once, so they can afford per-pixel lighting
@@ -459,17 +462,20 @@ class FaceDraw:
         GL.glClearColor(float(background[0]), float(background[1]), float(background[2]), 1.0)
         return texture
 
-    def _framebuffer(self, GL, samples: int, depth: bool):
-        """A new framebuffer with an RGBA8 (and a 24-bit depth) renderbuffer, width x height."""
+    def _framebuffer(self, GL, samples: int, depth: bool, framebuffers=None, renderbuffers=None):
+        """A new framebuffer with an RGBA8 (and a 24-bit depth) renderbuffer, width x height; its
+        names go into the given lists (default: this FaceDraw's, freed by delete)."""
+        framebuffers = self._framebuffers if framebuffers is None else framebuffers
+        renderbuffers = self._renderbuffers if renderbuffers is None else renderbuffers
         framebuffer = GL.glGenFramebuffers(1)
-        self._framebuffers.append(framebuffer)
+        framebuffers.append(framebuffer)
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, framebuffer)
         attachments = [(GL.GL_RGBA8, GL.GL_COLOR_ATTACHMENT0)]
         if depth:
             attachments.append((GL.GL_DEPTH_COMPONENT24, GL.GL_DEPTH_ATTACHMENT))
         for fmt, point in attachments:
             renderbuffer = GL.glGenRenderbuffers(1)
-            self._renderbuffers.append(renderbuffer)
+            renderbuffers.append(renderbuffer)
             GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, renderbuffer)
             if samples:
                 GL.glRenderbufferStorageMultisample(GL.GL_RENDERBUFFER, samples, fmt, self.width, self.height)
@@ -493,6 +499,68 @@ class FaceDraw:
     def upload_skin(self, vertices, normals) -> None:
         self.skin.upload(self.GL, vertices, normals)
 
+    def set_split(self, split, rest_vertices=None, rest_normals=None) -> None:
+        """Cut the skin (split.SkinSplit, None = draw it whole again): its static triangles are drawn
+        once, at rest (`rest_vertices`, `rest_normals`), into a second backdrop, colour and depth,
+        over the static parts; `draw(split=True)` then draws only the per-frame mesh
+        (`upload_split`) over that backdrop, so occlusion between the two stays as in a whole draw."""
+        GL = self.GL
+        self._delete_split()
+        if split is None:
+            return
+        colors, materials, _ = self._skin_arrays
+        pick = (lambda values: None if values is None else np.asarray(values)[split.drawn])
+        framebuffers, renderbuffers = [], []
+        self._split_fb = (framebuffers, renderbuffers)
+        self._split_mesh = _Mesh(GL, rest_vertices[split.drawn], rest_normals[split.drawn], pick(colors),
+                                 split.drawn_faces, dynamic=True, materials=pick(materials))
+        self._split_mesh.cull, self._split_mesh.program = self.skin.cull, self.skin.program
+        backdrop = self._framebuffer(GL, self.samples, depth=True, framebuffers=framebuffers,
+                                     renderbuffers=renderbuffers)
+        self._start_frame(GL, backdrop)  # the static parts, exactly as a whole frame starts
+        if len(split.static_faces):
+            static = _Mesh(GL, rest_vertices, rest_normals, colors, split.static_faces, dynamic=False,
+                           materials=materials)
+            static.cull, static.program = self.skin.cull, self.skin.program
+            try:
+                self._draw_mesh(GL, static)
+            finally:
+                static.delete(GL)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+
+    def upload_split(self, vertices, normals) -> None:
+        """Positions and normals of the per-frame mesh's vertices (split.drawn order)."""
+        self._split_mesh.upload(self.GL, vertices, normals)
+
+    def _delete_split(self) -> None:
+        GL = self.GL
+        if self._split_mesh is not None:
+            self._split_mesh.delete(GL)
+            self._split_mesh = None
+        if self._split_fb is not None:
+            framebuffers, renderbuffers = self._split_fb
+            GL.glDeleteFramebuffers(len(framebuffers), framebuffers)
+            GL.glDeleteRenderbuffers(len(renderbuffers), renderbuffers)
+            self._split_fb = None
+
+    def _start_frame(self, GL, framebuffer) -> None:
+        """Bind `framebuffer` holding the static parts' backdrop (or the clear colour) with the depth
+        the skin is tested against: theirs if they are depth-tested, else cleared."""
+        if self._backdrop_fb is not None:
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._backdrop_fb)
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, framebuffer)
+            mask = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.parts_depth_tested else 0)
+            GL.glBlitFramebuffer(0, 0, self.width, self.height, 0, 0, self.width, self.height,
+                                 mask, GL.GL_NEAREST)
+            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, framebuffer)
+            GL.glViewport(0, 0, self.width, self.height)
+            if not self.parts_depth_tested:
+                GL.glClear(GL.GL_DEPTH_BUFFER_BIT)
+        else:
+            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, framebuffer)
+            GL.glViewport(0, 0, self.width, self.height)
+            GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+
     def set_mouth_light(self, value: float) -> None:
         """How much light reaches the teeth and tongue (0 lips closed .. 1 open), for the next draws."""
         program, location = self._mouth_light
@@ -500,28 +568,25 @@ class FaceDraw:
         self.GL.glUniform1f(location, float(value))
         self.GL.glUseProgram(0)
 
-    def draw(self) -> np.ndarray:
-        """Draw every mesh and read the frame back: a new RGB uint8 (height, width, 3) array.
+    def draw(self, split: bool = False) -> np.ndarray:
+        """Draw every mesh and read the frame back: a new RGB uint8 (height, width, 3) array;
+        `split`: only the per-frame mesh over the backdrop of set_split (else the whole skin).
 
         GL_RGB straight into the new array: on llvmpipe 0.4 ms at 512 px against 1.9 ms for
         GL_RGBA into a preallocated buffer plus numpy's flip-and-drop-alpha copy (1.5 vs 7.9 at 1024).
         """
         GL = self.GL
-        if self._backdrop_fb is not None:
-            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._backdrop_fb)
+        if split:
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._split_fb[0][0])
             GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._draw_fb)
-            mask = GL.GL_COLOR_BUFFER_BIT | (GL.GL_DEPTH_BUFFER_BIT if self.parts_depth_tested else 0)
             GL.glBlitFramebuffer(0, 0, self.width, self.height, 0, 0, self.width, self.height,
-                                 mask, GL.GL_NEAREST)
+                                 GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._draw_fb)
             GL.glViewport(0, 0, self.width, self.height)
-            if not self.parts_depth_tested:
-                GL.glClear(GL.GL_DEPTH_BUFFER_BIT)
+            self._draw_mesh(GL, self._split_mesh)
         else:
-            GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._draw_fb)
-            GL.glViewport(0, 0, self.width, self.height)
-            GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
-        self._draw_mesh(GL, self.skin)
+            self._start_frame(GL, self._draw_fb)
+            self._draw_mesh(GL, self.skin)
         if self._draw_fb != self._read_fb:
             GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._draw_fb)
             GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._read_fb)
@@ -536,6 +601,7 @@ class FaceDraw:
     def delete(self) -> None:
         """Free every GL object (context current); safe to call twice."""
         GL = self.GL
+        self._delete_split()
         for mesh in self._meshes:
             mesh.delete(GL)
         for program in self.programs:

@@ -181,13 +181,19 @@ class Renderer:
     leaves out eyeballs and mouth bag; `view` ("front", "three-quarter", "profile": view.VIEWS) and
     `zoom` (2 = the head twice as large) place the camera, which frames the head; `shading`
     ("skin", the default: wrapped, subsurface-like diffuse and per-part materials, or "pbr": one
-    metallic-roughness material, as pyrender) is the lean path's lighting model.
+    metallic-roughness material, as pyrender) is the lean path's lighting model; `moving` (lean
+    path) is which skin vertices may move: a bool mask or indices (split.movable_vertices of the
+    rig's deformer), None (learn them from the frames) or False (redraw the whole skin each frame).
+    The rest of the skin is drawn once into the backdrop; a frame that moves another vertex is
+    drawn whole, and the set grows to include it (split.py).
     """
+
+    MAX_SPLITS = 16  # re-cuts of the skin (a new vertex moved) before it is drawn whole for good
 
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
                  samples: int | None = None, lean_shader: bool = True, normals: str = "area",
                  parts: bool = True, lighting: str = "vertex", view: str = "front", zoom: float = 1.0,
-                 shading: str = "skin"):
+                 shading: str = "skin", moving=None):
         from .fast import SHADINGS
         from .view import check_zoom, view_yaw
 
@@ -201,6 +207,7 @@ class Renderer:
         self._context = _open_context(self.platform, self.width, self.height)
         try:
             self._setup(face, samples, lean_shader, normals, parts, lighting)
+            self._setup_split(moving)
         except BaseException:
             self._context.delete_context()
             raise
@@ -241,6 +248,58 @@ class Renderer:
         if colors is not None:
             self._interleaved[:, 6:] = colors
 
+    def _setup_split(self, moving) -> None:
+        """State of the moving/static cut of the skin (split.py); cut now if `moving` is given."""
+        self._split = self._split_normals = None
+        self._splits = 0
+        self._split_off = self._draw is None or moving is False or self._normals.weighting != "area"
+        self._moving = None
+        if not self._split_off and moving is not None:
+            mask = np.zeros(self._n_vertices, dtype=bool)
+            mask[np.asarray(moving)] = True
+            self._cut(mask)
+
+    def _cut(self, moving: np.ndarray) -> bool:
+        """Cut the skin for the `moving` mask (False: too much of it moves, or too many cuts: the
+        skin is drawn whole from now on)."""
+        from .split import MAX_MOVING_SHARE, SplitNormals, split_skin
+
+        self._moving = moving
+        self._splits += 1
+        materials = self.face_scene.materials.get("skin")
+        if materials is not None:  # lit by the mouth's opening (teeth, tongue): a per-frame uniform
+            moving = moving | (np.asarray(materials)[:, 3] < 0)
+        if moving.mean() > MAX_MOVING_SHARE or self._splits > self.MAX_SPLITS:
+            self._split_off, self._split = True, None
+            self._draw.set_split(None)
+            return False
+        rest = self.face.vertices
+        self._split = split_skin(self.face.faces, self._n_vertices, moving)
+        self._split_normals = SplitNormals(self._split, self.face.faces, rest)
+        self._fixed_rest = np.ascontiguousarray(rest[self._split.fixed])
+        self._draw.set_split(self._split, rest, self._normals.area_sums(rest))
+        return True
+
+    def _use_split(self, vertices: np.ndarray) -> bool:
+        """True if this frame can be drawn split: only vertices of the cut's moving set left their
+        rest position (re-cutting with the new ones first if needed)."""
+        if self._split_off:
+            return False
+        if self._split is not None and np.array_equal(np.take(vertices, self._split.fixed, axis=0),
+                                                      self._fixed_rest):
+            return True
+        changed = np.any(vertices != self.face.vertices, axis=1)
+        if self._moving is None and not changed.any():
+            return False  # the rest pose before any motion: nothing learned yet
+        return self._cut(changed if self._moving is None else changed | self._moving)
+
+    @property
+    def split_share(self) -> float | None:
+        """Share of the skin's triangles drawn per frame when cut (split.py), None when drawn whole."""
+        if self._split is None:
+            return None
+        return len(self._split.drawn_faces) / len(self.face.faces)
+
     def _check_thread(self):
         if self._closed:
             raise RuntimeError("Renderer is closed")
@@ -267,10 +326,15 @@ class Renderer:
             raise ValueError("vertices contain NaN or infinity")
         self._context.make_current()
         if self._draw is not None:
-            area = self._normals.weighting == "area"
-            self._draw.upload_skin(vertices, self._normals.area_sums(vertices) if area else self._normals(vertices))
+            split = self._use_split(vertices)
+            if split:
+                drawn = np.take(vertices, self._split.drawn, axis=0)
+                self._draw.upload_split(drawn, self._split_normals(drawn))
+            else:
+                area = self._normals.weighting == "area"
+                self._draw.upload_skin(vertices, self._normals.area_sums(vertices) if area else self._normals(vertices))
             self._draw.set_mouth_light(mouth_light(self.face, vertices))
-            image = self._draw.draw()
+            image = self._draw.draw(split=split)
             self.frames_rendered += 1
             return image
         self._upload(vertices)
