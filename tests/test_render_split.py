@@ -116,13 +116,16 @@ def test_mostly_moving_frames_draw_the_whole_skin_and_recuts_leak_nothing(rigged
 
 
 def test_an_open_mask_cut_keeps_its_parts_behind_the_skin(waters_dir):
-    from fas_control.model import Deformer, load_face
+    """The Waters mask (parts always behind the skin, not depth-tested): its lower face cut out and
+    moved, eyes and mouth bag in the backdrop, the same picture as the whole draw."""
+    from fas_control.model import load_face
     from fas_control.render import Renderer
-    from fas_control.render.split import movable_vertices
 
-    face, rig = load_face(f"waters:{waters_dir}")
-    deformer = Deformer(face, rig)
-    with Renderer(face, SIZE, SIZE, moving=movable_vertices(deformer)) as cut, \
-            Renderer(face, SIZE, SIZE, moving=False) as whole:
-        for vertices in poses(deformer):
+    face, _rig = load_face(f"waters:{waters_dir}")
+    lower = face.vertices[:, 1] < face.landmark_position("nose_tip")[1]
+    opened = face.vertices.copy()
+    opened[lower] += (face.vertices[lower] - face.landmark_position("nose_tip")) * [0.1, 0.25, 0.0]
+    with Renderer(face, SIZE, SIZE, moving=lower) as cut, Renderer(face, SIZE, SIZE, moving=False) as whole:
+        assert cut.split_share is not None and not cut._draw.parts_depth_tested
+        for vertices in (face.vertices, opened):
             assert_same_picture(cut.render(vertices), whole.render(vertices))
