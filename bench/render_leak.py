@@ -1,10 +1,13 @@
 """Render leak check: RSS and GL object counts over many frames of changing vertices (flat = pass).
 
+The frames come from the default rig's Deformer (every muscle and the jaw moving, so the renderer
+redraws only the moving part of the skin, render/split.py); `--wobble` moves every vertex instead.
+
 Also prints our per-frame cost next to plain pyrender's (OffscreenRenderer, static mesh, default
 flags) measured in the same run, as a ratio, and the default per-vertex lighting next to the same
 BRDF per pixel (Renderer(lighting="pixel"), the shading of the earlier lean shader): before/after.
 
-    .venv/bin/python bench/render_leak.py [--frames 10000] [--size 512] [--resolution 30000] [--gl egl]
+    .venv/bin/python bench/render_leak.py [--frames 10000] [--size 512] [--resolution 30000] [--gl egl] [--wobble]
 """
 from __future__ import annotations
 
@@ -71,21 +74,41 @@ def speed(face, size: int, frames: int) -> None:
     print(f"  ratio plain / ours          : {plain_ms / ours_ms:7.2f}x")
 
 
-def leak(face, size: int, frames: int, every: int) -> bool:
-    """Render `frames` frames; print RSS and GL counts every `every`; True if all stayed flat."""
+def rig_poses(face, rig):
+    """(pose(frame) -> vertices, movable vertices): every muscle and the jaw moving, a new
+    activation each frame, through the rig's Deformer (the renderer's moving/static cut in use)."""
+    from fas_control.model import Deformer
+    from fas_control.render.split import movable_vertices
+
+    deformer = Deformer(face, rig)
+    names = deformer.muscle_names
+
+    def pose(frame):
+        a = 0.5 + 0.45 * np.sin(0.05 * frame + np.arange(len(names)))
+        return deformer.deform_vector(a, 1.0 + np.sin(0.03 * frame))
+
+    return pose, movable_vertices(deformer)
+
+
+def leak(face, size: int, frames: int, every: int, pose=None, moving=None) -> bool:
+    """Render `frames` frames (`pose(frame)`, default wobble: every vertex moves); print RSS and GL
+    counts every `every`; True if all stayed flat."""
     from fas_control.render import Renderer
 
-    with Renderer(face, size, size) as renderer:
-        renderer.render(wobble(face, 0))
+    pose = pose or (lambda frame: wobble(face, frame))
+    with Renderer(face, size, size, moving=moving) as renderer:
+        renderer.render(pose(0))
         for frame in range(1, min(200, frames)):  # let allocators settle before the baseline
-            renderer.render(wobble(face, frame))
+            renderer.render(pose(frame))
         base_counts, base_rss = renderer.gl_object_counts(), rss_mib()
-        print(f"leak check: {frames} frames at {size}x{size}, {len(face.vertices)} vertices")
+        cut = renderer.split_share
+        print(f"leak check: {frames} frames at {size}x{size}, {len(face.vertices)} vertices, "
+              f"{'whole skin' if cut is None else f'{cut:.2f} of the skin'} drawn per frame")
         print(f"  frame {200:6d}: rss {base_rss:8.1f} MiB  {base_counts}")
         worst_rss, counts_flat = 0.0, True
         start = time.perf_counter()
         for frame in range(200, frames):
-            renderer.render(wobble(face, frame))
+            renderer.render(pose(frame))
             if (frame + 1) % every == 0 or frame == frames - 1:
                 counts, rss = renderer.gl_object_counts(), rss_mib()
                 worst_rss = max(worst_rss, rss - base_rss)
@@ -106,14 +129,17 @@ def main() -> int:
     parser.add_argument("--resolution", type=int, default=None, help="default-face vertex count")
     parser.add_argument("--speed-frames", type=int, default=60, help="0 skips the speed comparison")
     parser.add_argument("--gl", default=None, help="egl or osmesa (default: auto)")
+    parser.add_argument("--wobble", action="store_true",
+                        help="every vertex moving (the whole skin redrawn) instead of the rig's poses")
     args = parser.parse_args()
     choose_platform(args.gl)
-    from fas_control.model.faces.default import make_default_face
+    from fas_control.model import load_face
 
-    face = make_default_face(args.resolution)
+    face, rig = load_face("default", resolution=args.resolution)
     if args.speed_frames:
         speed(face, args.size, args.speed_frames)
-    return 0 if leak(face, args.size, args.frames, args.every) else 1
+    pose, moving = (None, None) if args.wobble else rig_poses(face, rig)
+    return 0 if leak(face, args.size, args.frames, args.every, pose, moving) else 1
 
 
 if __name__ == "__main__":

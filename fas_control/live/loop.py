@@ -282,7 +282,8 @@ class LiveSession:
 
             sinks.append(Output())  # renders and drops the picture
         driver = self._driver = FrameDriver(self.pipeline.face, sinks + self.actuators, self.size, stats=self.stats,
-                                            want_vertices=bool(self.frame_taps), errors=self.output_errors)
+                                            want_vertices=bool(self.frame_taps), errors=self.output_errors,
+                                            renderer_options=_moving_options(self.pipeline))
         for alias, reader in self.readers.items():
             reader.start(self._buffer.put)
         period_ns = 1e9 / self.fps
@@ -394,3 +395,13 @@ class LiveSession:
         if self.actuators:
             status["actuators"] = [a.status() for a in self.actuators]
         return status
+
+
+def _moving_options(pipeline) -> dict:
+    """Renderer options naming the skin vertices the rig can move (render/split.py), worked out on
+    the render thread only if something renders: the renderer redraws just those each frame."""
+    from functools import partial
+
+    from fas_control.render.split import movable_vertices
+
+    return {"moving": partial(movable_vertices, pipeline.deformer)}

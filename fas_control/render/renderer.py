@@ -183,7 +183,8 @@ class Renderer:
     ("skin", the default: wrapped, subsurface-like diffuse and per-part materials, or "pbr": one
     metallic-roughness material, as pyrender) is the lean path's lighting model; `moving` (lean
     path) is which skin vertices may move: a bool mask or indices (split.movable_vertices of the
-    rig's deformer), None (learn them from the frames) or False (redraw the whole skin each frame).
+    rig's deformer) or a function returning them, None (learn them from the frames: each new region
+    costs a frame of ~80 ms at 30k vertices) or False (redraw the whole skin each frame).
     The rest of the skin is drawn once into the backdrop; a frame that moves another vertex is
     drawn whole, and the set grows to include it (split.py).
     """
@@ -255,6 +256,8 @@ class Renderer:
         self._split_off = self._draw is None or moving is False or self._normals.weighting != "area"
         self._moving = None
         if not self._split_off and moving is not None:
+            if callable(moving):
+                moving = moving()
             mask = np.zeros(self._n_vertices, dtype=bool)
             mask[np.asarray(moving)] = True
             self._cut(mask)
