@@ -82,8 +82,10 @@ def test_the_cut_skin_renders_the_picture_the_whole_skin_does(rigged):
         assert whole.split_share is None
         for vertices in poses(deformer):
             assert_same_picture(cut.render(vertices), whole.render(vertices))
-            assert_same_picture(learned.render(vertices), whole_turned.render(vertices))
-        assert learned.split_share is not None  # learned from the frames, no rig given
+        shapes = poses(deformer)
+        for k in range(Renderer.LEARN_FRAMES + 3):  # no rig given: drawn whole, then cut for what moved
+            assert (learned.split_share is None) == (k < Renderer.LEARN_FRAMES)
+            assert_same_picture(learned.render(shapes[k % 3]), whole_turned.render(shapes[k % 3]))
         # a frame that moves a vertex outside the set (the back of the head) is still drawn right
         pushed = poses(deformer)[1].copy()
         back = face.vertices[:, 2] < np.percentile(face.vertices[:, 2], 10)
@@ -96,11 +98,13 @@ def test_the_cut_skin_renders_the_picture_the_whole_skin_does(rigged):
 
 def test_mostly_moving_frames_draw_the_whole_skin_and_recuts_leak_nothing(rigged):
     from fas_control.render import Renderer
+    from fas_control.render.split import movable_vertices
 
     face, deformer = rigged
     shapes = poses(deformer)
     rng = np.random.default_rng(3)
-    with Renderer(face, SIZE, SIZE) as renderer, Renderer(face, SIZE, SIZE, moving=False) as whole:
+    with Renderer(face, SIZE, SIZE, moving=movable_vertices(deformer)) as renderer, \
+            Renderer(face, SIZE, SIZE, moving=False) as whole:
         renderer.render(shapes[1])
         counts = renderer.gl_object_counts()
         for k in range(6):  # each frame moves a new patch: a new cut each time

@@ -183,13 +183,15 @@ class Renderer:
     ("skin", the default: wrapped, subsurface-like diffuse and per-part materials, or "pbr": one
     metallic-roughness material, as pyrender) is the lean path's lighting model; `moving` (lean
     path) is which skin vertices may move: a bool mask or indices (split.movable_vertices of the
-    rig's deformer) or a function returning them, None (learn them from the frames: each new region
-    costs a frame of ~80 ms at 30k vertices) or False (redraw the whole skin each frame).
+    rig's deformer) or a function returning them, None (learn them: the first LEARN_FRAMES frames
+    are drawn whole, then the skin is cut for what moved in them) or False (redraw the whole skin
+    each frame). A cut costs ~80 ms at 30k vertices, so one-off renders never cut.
     The rest of the skin is drawn once into the backdrop; a frame that moves another vertex is
     drawn whole, and the set grows to include it (split.py).
     """
 
     MAX_SPLITS = 16  # re-cuts of the skin (a new vertex moved) before it is drawn whole for good
+    LEARN_FRAMES = 30  # moving=None: frames drawn whole (noting what moves) before the first cut
 
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
                  samples: int | None = None, lean_shader: bool = True, normals: str = "area",
@@ -254,13 +256,15 @@ class Renderer:
         self._split = self._split_normals = None
         self._splits = 0
         self._split_off = self._draw is None or moving is False or self._normals.weighting != "area"
-        self._moving = None
+        self._moving = self._seen = None
+        self._learned = 0
         if not self._split_off and moving is not None:
             if callable(moving):
                 moving = moving()
             mask = np.zeros(self._n_vertices, dtype=bool)
             mask[np.asarray(moving)] = True
-            self._cut(mask)
+            if mask.any():  # nothing named: learn, as for None
+                self._cut(mask)
 
     def _cut(self, moving: np.ndarray) -> bool:
         """Cut the skin for the `moving` mask (False: too much of it moves, or too many cuts: the
@@ -292,9 +296,13 @@ class Renderer:
                                                       self._fixed_rest):
             return True
         changed = np.any(vertices != self.face.vertices, axis=1)
-        if self._moving is None and not changed.any():
-            return False  # the rest pose before any motion: nothing learned yet
-        return self._cut(changed if self._moving is None else changed | self._moving)
+        if self._moving is None:  # learning: draw whole, note what moves, cut after LEARN_FRAMES
+            self._seen = changed if self._seen is None else self._seen | changed
+            self._learned += 1
+            if self._learned < self.LEARN_FRAMES or not self._seen.any():
+                return False
+            return self._cut(self._seen)
+        return self._cut(changed | self._moving)
 
     @property
     def split_share(self) -> float | None:
