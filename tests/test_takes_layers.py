@@ -206,13 +206,17 @@ def test_live_with_a_soundtrack_records_it_and_the_layered_take_keeps_it(tmp_pat
     assert header["channels"]["AU1"]["from"] == "take"
 
 
-def test_the_played_take_follows_the_soundtrack_clock_and_keeps_what_it_said():
-    eng = engine(armed=["AU12"])
+def test_the_played_take_starts_where_the_first_sample_is_heard():
+    """Frame times are on the soundtrack's clock (audio/timeline.py); lead_s (a card's latency, negative)
+    says which take time the first frame shows, and a loop wraps only past its end."""
+    eng = engine(armed=["AU12"], lead_s=-0.02)
     origin = 10**9
-    eng.clock = lambda t: (t - origin) + 500_000_000  # the soundtrack is half a second ahead
     eng.tick(origin)
     eng.tick(origin + 100_000_000)
-    assert eng.position(origin + 100_000_000) == 600_000_000
-    assert eng.clock_log == {origin: 500_000_000, origin + 100_000_000: 600_000_000}
+    assert eng.position(origin) == -20_000_000 and eng.position(origin + 100_000_000) == 80_000_000
     played = base_track()
-    assert state_channels(eng.state)["AU1"] == played.value("AU1", 600_000_000)
+    assert state_channels(eng.state)["AU1"] == played.value("AU1", 80_000_000)
+    looped = engine(armed=["AU12"], loop=(1.0, 2.0), lead_s=-0.02)
+    looped.tick(origin)
+    assert looped.position(origin) == 980_000_000 and looped.pass_index(origin) == 0  # before A is heard
+    assert looped.position(origin + 1_020_000_000) == 1_000_000_000 and looped.pass_index(origin + 1_020_000_000) == 2

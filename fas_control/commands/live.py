@@ -62,12 +62,10 @@ def run(args):
         from fas_control.takes.live_layers import LivePlan
 
         plan = LivePlan(args, pipeline)
-    from fas_control.takes.live_layers import open_soundtrack
+    from fas_control.takes.live_layers import attach_soundtrack, open_soundtrack
 
     audio_header = {}
-    player = open_soundtrack(args, audio_header)  # --audio: plays from the take's start
-    if plan is not None:
-        plan.follow(player)  # the played take follows the soundtrack's clock
+    timeline = open_soundtrack(args, audio_header, plan)  # --audio: the take is stamped on its clock
     specs = device_specs(pipeline.mapping,
                          parse_device_args(args.device))
     outputs = []
@@ -92,6 +90,12 @@ def run(args):
             actuators.append(open_bank(args.actuators, pipeline, args.actuator_output))
             outputs.append(actuators[-1])  # closed with the others on a failed start
         readers = open_readers(specs)
+        try:
+            attach_soundtrack(readers, timeline)  # `audio:` devices follow the soundtrack
+        except BaseException:
+            for reader in readers.values():
+                reader.stop()
+            raise
         if stage is not None:
             outputs.append(stage.start(args.stage, readers, args.listen))
     except BaseException:
@@ -118,7 +122,7 @@ def run(args):
                           actuators=actuators, arm=args.arm is True,
                           lost_device_s=actuators[0].config.lost_device_s if actuators else None,
                           header=header, size=(args.size, args.size),
-                          status_stream=None if args.quiet else sys.stderr)
+                          status_stream=None if args.quiet else sys.stderr, timeline=timeline)
     if stage is not None:
         stage.attach(session)
     from fas_control.live.watchdog import ShutdownWatchdog
@@ -129,13 +133,11 @@ def run(args):
     # from the stop on, 5 s to shut down (plus the time the actuators may take to get home), then stacks + exit
     watchdog = ShutdownWatchdog(session.stop_event, SHUTDOWN_TIMEOUT_S + (PARK_TIMEOUT_S if actuators else 0.0))
     with stop_on_signals(session.stop_event):
-        if player is not None:
-            player.start()
         try:
             summary = session.run(duration_s=args.seconds if plan is None else plan.seconds(args.seconds))
         finally:
-            if player is not None:
-                player.close()
+            if timeline is not None:
+                timeline.stop()
     watchdog.finished()
     if plan is not None and summary.logs:
         plan.finish(summary.logs[-1])

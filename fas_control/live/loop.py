@@ -2,6 +2,7 @@
 actuators), the take log."""
 from __future__ import annotations
 
+import dataclasses
 import logging
 import sys
 import threading
@@ -44,7 +45,7 @@ class LiveSession:
                  record_path=None, header: dict | None = None, size: tuple[int, int] = (512, 512),
                  render: bool | None = None, status_every: float = 1.0, status_stream=None, takes_dir="takes",
                  frame_taps=(), early_start: bool = True, actuators=(), lost_device_s: float | None = None,
-                 arm: bool = False):
+                 arm: bool = False, timeline=None):
         self.pipeline, self.readers, self.fps = pipeline, dict(readers), float(fps)
         self.outputs, self.size, self.render = list(outputs), size, render
         self.record_path = Path(record_path) if record_path else None
@@ -57,6 +58,7 @@ class LiveSession:
         self.servo_hz = max((a.rate_hz for a in self.actuators), default=0.0)
         self.lost_device_s = lost_device_s  # a device lost this long sends the actuators home (None: never)
         self.arm = arm  # arm the actuators at the start (else an action:arm binding does)
+        self.timeline = timeline  # live --audio: events and frames stamped on the soundtrack's clock (audio/timeline.py)
         self._early: list[ControlEvent] = []  # applied on arrival (actuators), not yet shown in a frame
         self._driver = None
         self._servo_next: int | None = None
@@ -72,6 +74,7 @@ class LiveSession:
         self._reported: set[str] = set()
         self._writer = None
         self._logs: list[Path] = []
+        self._frame_t = 0
 
     # --- the take log --------------------------------------------------------------------------
     def _start_log(self, path: Path | None = None) -> None:
@@ -215,6 +218,8 @@ class LiveSession:
 
     def _apply(self, events: list[ControlEvent]) -> None:
         """Log every event, then feed the batch coalesced (one value per moved control)."""
+        if self.timeline is not None:  # the take's time is the soundtrack's (stamped once, logged and fed alike)
+            events = [dataclasses.replace(e, t_ns=self.timeline.stamp(e.t_ns)) for e in events]
         if self._writer is not None and events:
             self._writer.write_many(events)
         for action in self.pipeline.feed_frame(events):
@@ -242,7 +247,7 @@ class LiveSession:
             self._apply(drained)
             if drained and self.actuators:
                 self._actuate(time.monotonic_ns(), "step")
-            self.pipeline.tick(deadline)
+            self.pipeline.tick(self._frame_t)  # the frame's time on the take's timeline
             frame = self._driver.sample(self.pipeline, self._k, deadline)
         except Exception as exc:  # noqa: BLE001 - a bad value must never end the take
             self._pipeline_error(exc)
@@ -287,8 +292,10 @@ class LiveSession:
             reader.start(self._buffer.put)
         period_ns = 1e9 / self.fps
         t0 = self._t0 = time.monotonic_ns()
+        if self.timeline is not None:
+            self.timeline.start(t0)  # the soundtrack starts with frame 0
         if self._writer is not None:
-            self._writer.write_record("start", t_ns=t0, fps=self.fps)
+            self._writer.write_record("start", t_ns=t0 if self.timeline is None else self.timeline.stamp(t0), fps=self.fps)
         if self.actuators:
             self._actuate(t0, "arm" if self.arm else "step")
             self._servo_next = t0 + int(1e9 / self.servo_hz)
@@ -320,9 +327,10 @@ class LiveSession:
                 if due:
                     last_input_frame = deadline
                 self._k = k
+                self._frame_t = deadline if self.timeline is None else self.timeline.stamp(deadline)
                 frame = self._compute(drained, deadline, frame)
                 if self._writer is not None:
-                    self._writer.write_record("frame", k=k, t_ns=deadline)
+                    self._writer.write_record("frame", k=k, t_ns=self._frame_t)
                 self.stats.frame_computed()
                 for tap in self.frame_taps:
                     tap(k, deadline, frame.vertices)

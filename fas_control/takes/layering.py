@@ -63,6 +63,7 @@ class Layering:
     punch: tuple[float, float] | None = None
     fade_s: float = DEFAULT_FADE_S
     loop: tuple[float, float] | None = None
+    lead_s: float = 0.0  # the take's time at the first live frame (live --audio on a card: minus its latency)
 
     def __post_init__(self):
         self.armed = [canonical(a) for a in self.armed]
@@ -71,14 +72,18 @@ class Layering:
 
     def as_dict(self) -> dict:
         return {"armed": list(self.armed), "punch": list(self.punch) if self.punch else None,
-                "crossfade_s": self.fade_s, "loop": list(self.loop) if self.loop else None}
+                "crossfade_s": self.fade_s, "loop": list(self.loop) if self.loop else None,
+                **({"lead_s": self.lead_s} if self.lead_s else {})}
 
 
 class LayeredEngine:
     """A MappingEngine look-alike: the live engine's armed channels over a played-back Track.
 
-    Time is the live frame time: frame 0 (the first tick) is the take's time 0 (or the loop's start,
-    with a loop: the timeline wraps at its end and each wrap is a new pass)."""
+    Time is the live frame time, on the soundtrack's clock under `live --audio` (the live loop stamps
+    it so, fas_control/audio/timeline.py): frame 0 (the first tick) shows the take at `lead_ns` (the
+    sound card's latency before the first sample is heard: negative; 0 without a card), or the loop's
+    start plus `lead_ns` with a loop, whose timeline wraps at its end: each wrap is a new pass, in step
+    with the soundtrack restarting at A."""
 
     def __init__(self, live, base: Track, layering: Layering):
         self.live, self.base, self.layering = live, base, layering
@@ -93,10 +98,10 @@ class LayeredEngine:
         # per channel: [on_ns, off_ns] intervals on the live clock when it is armed
         self.armed: dict[str, list[list[float]]] = {a: [[-math.inf, math.inf]] for a in layering.armed}
         self._picked: set[tuple[str, int]] = set()
-        # the soundtrack's clock (live with --audio): frame time -> take time; every answer is kept
-        # (`clock_log`) so bake computes the same frames
-        self.clock = None
-        self.clock_log: dict[int, int] = {}
+
+    @property
+    def lead_ns(self) -> int:
+        return int(round(self.layering.lead_s * NS_PER_S))
 
     # --- the MappingEngine interface ---------------------------------------------------------
     def __getattr__(self, name):  # layers, selected_slot, non_finite, last_value, continuous...
@@ -137,27 +142,21 @@ class LayeredEngine:
     # --- the timeline ------------------------------------------------------------------------
     def position(self, t_ns: int) -> int:
         """The take time (ns from its frame 0) shown at live time t_ns."""
-        elapsed = t_ns - (self.origin if self.origin is not None else t_ns)
-        if self.clock is not None:
-            known = self.clock_log.get(t_ns)
-            if known is None:
-                known = self.clock_log[t_ns] = int(self.clock(t_ns))
-            elapsed = known
+        elapsed = t_ns - (self.origin if self.origin is not None else t_ns) + self.lead_ns
         loop = self.layering.loop
         if loop is None:
             return elapsed
         a, b = int(loop[0] * NS_PER_S), int(loop[1] * NS_PER_S)
-        return a + elapsed % (b - a)
-
-    def position_without_clock(self, t_ns: int) -> int:
-        return t_ns - (self.origin if self.origin is not None else t_ns)
+        return a + elapsed if elapsed < 0 else a + elapsed % (b - a)  # before the first sample: not wrapped
 
     def pass_index(self, t_ns: int) -> int:
-        """0 without a loop; with one, which repetition of the section t_ns falls in (1, 2, ...)."""
+        """0 without a loop; with one, which repetition of the section t_ns falls in (1, 2, ...; 0 before
+        the soundtrack is heard)."""
         loop = self.layering.loop
         if loop is None or self.origin is None:
             return 0
-        return 1 + (t_ns - self.origin) // int((loop[1] - loop[0]) * NS_PER_S)
+        elapsed = t_ns - self.origin + self.lead_ns
+        return 0 if elapsed < 0 else 1 + elapsed // int((loop[1] - loop[0]) * NS_PER_S)
 
     def window_weight(self, position: int) -> float:
         punch = self.layering.punch or self.layering.loop
@@ -237,9 +236,9 @@ class Baked:
     passes: dict[int, np.ndarray] = field(default_factory=dict)  # pass -> frame indices into track
 
 
-def bake(pass_log, base: Track, layering: Layering, base_path, mapping=None, face=None, clock_log=None) -> Baked:
-    """Replay a recorded pass (its live frames, exactly) through a LayeredEngine: the channels it showed
-    (clock_log: the take times the soundtrack's clock gave live, per frame time)."""
+def bake(pass_log, base: Track, layering: Layering, base_path, mapping=None, face=None) -> Baked:
+    """Replay a recorded pass (its live frames, exactly, on the times they were stamped with) through a
+    LayeredEngine: the channels it showed."""
     from fas_control.logs import read_source
     from fas_control.logs.replay import build_pipeline, frame_origin
     from fas_control.pipeline import states_from_marks
@@ -247,9 +246,6 @@ def bake(pass_log, base: Track, layering: Layering, base_path, mapping=None, fac
     take = read_source(pass_log)
     pipeline, _ = build_pipeline(take, mapping_path=mapping, face_spec=face)
     engine = layer_pipeline(pipeline, base, layering)
-    if clock_log:
-        engine.clock_log = dict(clock_log)
-        engine.clock = lambda t: engine.position_without_clock(t)  # a time live did not ask about
     origin = frame_origin(take, float(take.header.get("fps") or 60.0))
     times, ks, rows, passes, positions = [], [], [], [], []
     for mark in states_from_marks(take.marked_items(), pipeline):

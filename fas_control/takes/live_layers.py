@@ -43,10 +43,21 @@ class LivePlan:
         if note:
             print(f"live: {note}", file=sys.stderr)
 
-    def follow(self, player) -> None:
-        """The played take's timeline follows the soundtrack's clock (live --audio)."""
-        if player is not None and self.layering.loop is None:
-            self.engine.clock = player.position_at
+    def follow(self, timeline) -> None:
+        """Under live --audio the live loop stamps frames on the soundtrack's clock; the played take
+        starts where the first sample is heard (a sound card's latency after frame 0)."""
+        self.layering.lead_s = timeline.lead_ns / 1e9
+
+    def audio_at(self) -> tuple[float, tuple[float, float] | None]:
+        """Where the soundtrack starts (the played take's audio offset, plus A with a loop) and the
+        section it loops (the take's A:B on the soundtrack)."""
+        from fas_control.audio.sync import audio_offset_s
+
+        offset = audio_offset_s(self.base)
+        loop = self.layering.loop
+        if loop is None:
+            return offset, None
+        return offset + loop[0], (offset + loop[0], offset + loop[1])
 
     def pass_log(self) -> Path:
         from fas_control.paths import unused_path
@@ -64,7 +75,7 @@ class LivePlan:
         from .layering import bake, loop_pass_track
         from .tracks import write_track_take
 
-        baked = bake(pass_log, self.base, self.layering, self.base_path, clock_log=self.engine.clock_log)
+        baked = bake(pass_log, self.base, self.layering, self.base_path)
         extra = {"layers": {**self.layering.as_dict(), "take": str(self.base_path), "performance": str(pass_log)}}
         written = []
         if self.layering.loop is None:
@@ -75,7 +86,12 @@ class LivePlan:
             for p in complete:
                 track = loop_pass_track(baked, self.base, self.layering, p)
                 path = self.new.with_name(f"{self.new.stem}.pass-{p}.jsonl")
-                write_track_take(path, track, {"layers": {**extra["layers"], "pass": p}})
+                more = {"layers": {**extra["layers"], "pass": p}}
+                if isinstance(track.header.get("audio"), dict):  # a pass lies on the played take's timeline
+                    from fas_control.audio.sync import audio_offset_s
+
+                    more["audio"] = {**track.header["audio"], "offset_s": audio_offset_s(self.base)}
+                write_track_take(path, track, more)
                 written.append(path)
             if written:
                 import shutil
@@ -86,15 +102,40 @@ class LivePlan:
         return written
 
 
-def open_soundtrack(args, header: dict):
-    """The --audio player (sound card or clock-only), its entry put in the take header; None without --audio."""
+def open_soundtrack(args, header: dict, plan: LivePlan | None = None, sink=None):
+    """The --audio timeline (on the sound card, else a clock-only sink; or `sink`), its entry put in
+    the take header; None without --audio. The live loop starts it with frame 0."""
     if not getattr(args, "audio", None):
         return None
     from fas_control.audio.player import open_player
     from fas_control.audio.soundtrack import Soundtrack
 
     sound = Soundtrack.load(args.audio)
-    header["audio"] = sound.header_entry(offset_s=0.0)
-    player = open_player(sound)
-    print(f"live: soundtrack {args.audio} ({sound.seconds:.2f} s) on the {player.name}", file=sys.stderr)
-    return player
+    timeline = soundtrack_timeline(sink or open_player(sound), header, plan)
+    print(f"live: soundtrack {args.audio} ({sound.seconds:.2f} s) on the {timeline.sink.name}", file=sys.stderr)
+    return timeline
+
+
+def soundtrack_timeline(sink, header: dict, plan: LivePlan | None = None):
+    """An AudioTimeline on `sink` (from the played take's start, or its loop), the header's audio entry."""
+    from fas_control.audio.timeline import AudioTimeline
+
+    at, loop = plan.audio_at() if plan is not None else (0.0, None)
+    sink.prepare()
+    timeline = AudioTimeline(sink, at, loop)
+    header["audio"] = {**sink.soundtrack.header_entry(offset_s=timeline.offset_s),
+                       **({"loop": list(loop)} if loop else {}), "clock": sink.name}
+    if plan is not None:
+        plan.follow(timeline)
+    return timeline
+
+
+def attach_soundtrack(readers: dict, timeline) -> None:
+    """Give the `audio:` devices the soundtrack's timeline they follow (FasError without --audio)."""
+    for alias, reader in readers.items():
+        follow = getattr(reader, "follow_soundtrack", None)
+        if follow is None:
+            continue
+        if timeline is None:
+            raise FasError(f"{alias}={reader.spec}: follows the soundtrack: give --audio FILE")
+        follow(timeline)
