@@ -32,15 +32,15 @@ def write_wav(path, seconds=2.0, onset=ONSET_S, stop=1.3):
 def test_audio_to_jaw_opens_with_the_sound_and_closes_after(tmp_path):
     sound = Soundtrack.load(write_wav(tmp_path / "voice.wav"))
     assert sound.first_sound_s() == pytest.approx(ONSET_S, abs=1 / RATE)
-    track = audio_track(sound, FPS, JawSettings(gain=8.0, threshold=0.05, attack_s=0.01, release_s=0.08))
+    track = audio_track(sound, FPS, JawSettings(gain=2.0, threshold=0.05, attack_s=0.01, release_s=0.08))
     jaw = track.channels["jaw"]
     first = int(np.flatnonzero(jaw > 0)[0])
     assert first == 15                               # the frame the onset plays in
     assert jaw[20] > 1.5 and jaw.max() <= 4.0        # open while the tone sounds, within the jaw's range
     assert jaw[int(1.3 * FPS) + 8] < 0.1 * jaw[20]   # release: closed again after the tone
-    slow = audio_track(sound, FPS, JawSettings(gain=8.0, threshold=0.05, attack_s=0.2, release_s=0.08))
+    slow = audio_track(sound, FPS, JawSettings(gain=2.0, threshold=0.05, attack_s=0.2, release_s=0.08))
     assert slow.channels["jaw"][17] < jaw[17]        # a slower attack opens more slowly
-    high = audio_track(sound, FPS, JawSettings(gain=8.0, threshold=0.5))
+    high = audio_track(sound, FPS, JawSettings(gain=2.0, threshold=0.5))
     assert not high.channels["jaw"].any()            # above the tone's level: stays shut
 
 

@@ -39,6 +39,13 @@ class Soundtrack:
     def mono(self) -> np.ndarray:
         return self.samples.mean(axis=1)
 
+    def square_sums(self) -> np.ndarray:
+        """Running sums of the mono samples' squares (0 first), kept: RMS over any span in O(1)."""
+        if getattr(self, "_square_sums", None) is None:
+            mono = self.mono().astype(np.float64)
+            self._square_sums = np.concatenate([[0.0], np.cumsum(mono * mono)])
+        return self._square_sums
+
     def header_entry(self, offset_s: float = 0.0) -> dict:
         """What a take records: the file (path and sha256), its length and rate, and where on the
         take's timeline its first sample plays (offset_s)."""

@@ -36,7 +36,7 @@ def add_arguments(p):
     a = sub.add_parser("from-audio", help="a take whose channel (the jaw) follows a soundtrack's envelope")
     a.add_argument("audio", help="WAV, FLAC or OGG")
     a.add_argument("--target", default="jaw", help="the channel it drives (default jaw)")
-    a.add_argument("--gain", type=float, default=8.0, help="channel units per unit of envelope (default 8)")
+    a.add_argument("--gain", type=float, default=2.0, help="the channel's whole range per unit of envelope above the threshold (default 2)")
     a.add_argument("--threshold", type=float, default=0.02, help="envelope below this: closed (default 0.02)")
     a.add_argument("--attack", type=float, default=0.01, metavar="S", help="attack time constant (default 0.01 s)")
     a.add_argument("--release", type=float, default=0.08, metavar="S", help="release time constant (default 0.08 s)")
