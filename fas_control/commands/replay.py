@@ -150,6 +150,8 @@ def replay_realtime(take, pipeline, fps, args) -> int:
                     player.start(at_s=audio_offset_s(take) + float(args.from_s or 0.0), start_ns=wall0)
             target = wall0 + (t_ns - first_t)
             now = time.monotonic_ns()
+            if player is not None:  # frames follow the soundtrack's clock (a sound card's, not the monotonic one)
+                target = now + (t_ns - first_t) - (player.position_ns(now) - int(round(player.at_s * 1e9)))
             if now < target:
                 time.sleep((target - now) / 1e9)
             elif now - target > period_ns:

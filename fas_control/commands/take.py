@@ -43,6 +43,9 @@ def add_arguments(p):
     a.add_argument("--fps", type=numbers.fps, default=60.0)
     a.add_argument("--into", metavar="TAKE", help="add the channel to this take's channels (TAKE is not changed)")
     a.add_argument("--out", required=True)
+    v = sub.add_parser("example-voice", help="write a speech-like test soundtrack (WAV) to try the audio commands")
+    v.add_argument("out", help="the WAV file to write")
+    v.add_argument("--seconds", type=float, default=4.0)
     ls = sub.add_parser("list", help="the loop passes recorded for a take (NEW.pass-N.jsonl)")
     ls.add_argument("take")
     ch = sub.add_parser("choose", help="make pass N the take (NEW := NEW.pass-N.jsonl)")
@@ -84,7 +87,11 @@ def run(args):
             for n, path in found.items():
                 track = track_from_take(path)
                 live = sorted(c for c, s in track.sources.items() if s.get("from") == "live")
-                print(f"pass {n}: {path}  {track.duration_s:.2f} s  live: {', '.join(live) or '-'}")
+                layers = track.header.get("layers") if isinstance(track.header.get("layers"), dict) else {}
+                covers = layers.get("covers")
+                part = "" if not covers else (f"  {'whole' if layers.get('whole') else 'partial'}: "
+                                              f"{covers[0]:.2f}-{covers[1]:.2f} s")
+                print(f"pass {n}: {path}  {track.duration_s:.2f} s  live: {', '.join(live) or '-'}{part}")
             return 0
         if args.number not in found:
             raise FasError(f"{args.take}: no pass {args.number} (passes: {', '.join(map(str, found)) or 'none'})")
@@ -95,6 +102,12 @@ def run(args):
         return 0
     if cmd == "from-audio":
         return _from_audio(args)
+    if cmd == "example-voice":
+        from fas_control.audio.voice import write_speech_like
+
+        out = write_speech_like(args.out, args.seconds)
+        print(f"take: wrote {out} ({args.seconds:g} s of speech-like test sound)", file=sys.stderr)
+        return 0
     track = track_from_take(args.take)
     if cmd == "channels":
         for name in sorted(track.channels):

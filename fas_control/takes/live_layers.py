@@ -77,28 +77,36 @@ class LivePlan:
 
         baked = bake(pass_log, self.base, self.layering, self.base_path)
         extra = {"layers": {**self.layering.as_dict(), "take": str(self.base_path), "performance": str(pass_log)}}
-        written = []
+        written, chosen = [], ""
         if self.layering.loop is None:
             write_track_take(self.new, baked.track, extra)
             written.append(self.new)
         else:
             complete = [p for p in sorted(baked.passes) if p > 0]
+            wholes: list[Path] = []
             for p in complete:
                 track = loop_pass_track(baked, self.base, self.layering, p)
                 path = self.new.with_name(f"{self.new.stem}.pass-{p}.jsonl")
-                more = {"layers": {**extra["layers"], "pass": p}}
+                shown = baked.track.positions[baked.passes[p]]  # the section's part this pass played
+                covers = [round(float(shown.min()) / 1e9, 6), round(float(shown.max()) / 1e9, 6)]
+                whole = covers[0] - self.layering.loop[0] <= 1.5 / track.fps and \
+                    self.layering.loop[1] - covers[1] <= 1.5 / track.fps
+                more = {"layers": {**extra["layers"], "pass": p, "covers": covers, "whole": bool(whole)}}
                 if isinstance(track.header.get("audio"), dict):  # a pass lies on the played take's timeline
                     from fas_control.audio.sync import audio_offset_s
 
                     more["audio"] = {**track.header["audio"], "offset_s": audio_offset_s(self.base)}
                 write_track_take(path, track, more)
                 written.append(path)
+                if whole or not wholes:
+                    wholes.append(path)
             if written:
                 import shutil
 
-                shutil.copyfile(written[-1], self.new)
+                shutil.copyfile(wholes[-1], self.new)  # the last pass that played the whole section
                 written.append(self.new)
-        say(f"layers: wrote {', '.join(map(str, written))} (the performance itself: {pass_log})")
+                chosen = f"; {self.new} is {wholes[-1].name} (take choose {self.new} N picks another)"
+        say(f"layers: wrote {', '.join(map(str, written))} (the performance itself: {pass_log}){chosen}")
         return written
 
 
