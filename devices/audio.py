@@ -8,6 +8,8 @@ are recorded in the take and a replay uses them (never the audio).
     audio:?gain=2&threshold=0.02&attack=0.01&release=0.08&fps=60
 
 Each block is sent half a block before it is heard, so the frame that shows it applies it.
+`audio:in` (or `audio:in:DEVICE`, a sounddevice input name or number) does the same with a
+microphone through a sounddevice InputStream: one block of 1/fps s at a time, as it is recorded.
 """
 from __future__ import annotations
 
@@ -72,13 +74,59 @@ class SoundtrackEnvelope(DeviceReader):
                 return
 
 
+class MicrophoneEnvelope(DeviceReader):
+    """`audio:in[:DEVICE]`: the envelope of a microphone, block by block (sounddevice InputStream)."""
+
+    def __init__(self, spec: str, alias: str | None, settings, fps: float, device: str | None):
+        from fas_control.audio.jaw import EnvelopeFollower
+
+        super().__init__(spec, alias)
+        self.fps, self.device = float(fps), device
+        self.follower = EnvelopeFollower(1.0 / self.fps, settings)
+
+    def on_block(self, samples) -> None:
+        """One block of recorded samples (frames x channels): its RMS through the follower, sent."""
+        import numpy as np
+
+        mono = np.asarray(samples, dtype=np.float64).mean(axis=1) if np.ndim(samples) == 2 else np.asarray(samples)
+        level = float(np.sqrt(np.mean(mono * mono))) if len(mono) else 0.0
+        envelope = self.follower.step(level)
+        value = float(self.follower.control(envelope))
+        self._deliver(ControlEvent(time.monotonic_ns(), self.alias, CONTROL, round(envelope, 6), value, ABS))
+
+    def _run(self, stop: threading.Event) -> None:
+        from fas_control.audio.player import AUDIO_ENV, sound_card_problem
+
+        problem = sound_card_problem()
+        if problem is not None and problem.startswith(AUDIO_ENV):
+            self._set_state("lost", f"no microphone: {problem}")
+            stop.wait()
+            return
+        import sounddevice
+
+        device = int(self.device) if self.device and self.device.isdigit() else (self.device or None)
+        try:
+            rate = int(sounddevice.query_devices(device, kind="input")["default_samplerate"])
+            stream = sounddevice.InputStream(device=device, channels=1, samplerate=rate, dtype="float32",
+                                             blocksize=max(1, int(round(rate / self.fps))),
+                                             callback=lambda data, frames, when, status: self.on_block(data))
+        except Exception as exc:  # noqa: BLE001 - no such input, PortAudio errors: the device is lost
+            self._set_state("lost", f"no microphone {self.device or '(default)'}: {exc}")
+            stop.wait()
+            return
+        with stream:
+            self._set_state("connected", f"microphone {self.device or '(default)'} at {rate} Hz")
+            stop.wait()
+
+
 def _open(target, options, spec=None, alias=None):
     from fas_control.audio.jaw import JawSettings
 
     spec = spec or "audio:"
-    if target not in ("", "soundtrack"):
-        raise FasError(f"device spec {spec!r}: audio: follows the soundtrack of live --audio FILE "
-                       "(expected audio: or audio:soundtrack)")
+    source, _, device = target.partition(":")
+    if source not in ("", "soundtrack", "in"):
+        raise FasError(f"device spec {spec!r}: expected audio: (the soundtrack of live --audio FILE) "
+                       "or audio:in[:DEVICE] (a microphone)")
     values = {}
     for key, value in options.items():
         if key not in (*OPTIONS, "fps"):
@@ -94,6 +142,8 @@ def _open(target, options, spec=None, alias=None):
         settings = JawSettings(**{OPTIONS[k]: v for k, v in values.items()})
     except FasError as exc:
         raise FasError(f"device spec {spec!r}: {str(exc).lstrip('-')}") from None
+    if source == "in":
+        return MicrophoneEnvelope(spec, alias, settings, fps, device or None)
     return SoundtrackEnvelope(spec, alias, settings, fps)
 
 

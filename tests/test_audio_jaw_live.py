@@ -4,6 +4,8 @@ channel (one follower for both), and the take replays bit-identically from its e
 audio file gone."""
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -77,10 +79,35 @@ def test_the_audio_device_without_a_soundtrack_is_one_clear_line(tmp_path, capsy
 @pytest.mark.parametrize("spec, message", [("audio:?gain=x", "gain='x': not a number"),
                                            ("audio:?loud=1", "unknown option 'loud'"),
                                            ("audio:?release=-1", "release -1.0: must be a number, 0 or more"),
-                                           ("audio:mic", "follows the soundtrack of live --audio FILE")])
+                                           ("audio:mic", "or audio:in[:DEVICE] (a microphone)")])
 def test_bad_audio_specs_say_what_is_wrong(spec, message):
     from fas_control.devices import open_device
     from fas_control.errors import FasError
 
-    with pytest.raises(FasError, match=message.replace("(", r"\(").replace("?", r"\?")):
+    with pytest.raises(FasError, match=re.escape(message)):
         open_device(spec)
+
+
+def test_a_microphone_block_goes_through_the_same_follower(tmp_path):
+    """audio:in: each recorded block (what the InputStream's callback gets) becomes one event whose
+    value is the from-audio envelope of those samples; without a sound card the device says why."""
+    import threading
+
+    from fas_control.devices import open_device
+
+    wav = write_wav(tmp_path / "voice.wav", seconds=1.6)
+    sound = Soundtrack.load(wav)
+    mic = open_device("audio:in?threshold=0.05&fps=30", alias="mic")
+    got = []
+    mic._emit = got.append
+    block = sound.rate // 30
+    for i in range(0, len(sound.samples) - block + 1, block):
+        mic.on_block(sound.samples[i:i + block])
+    want = envelope_controls(sound, block_times_ns(0, len(got), FPS) / 1e9, FPS, JawSettings(threshold=0.05))
+    assert len(got) == 48 and np.allclose([e.value for e in got], want, atol=1e-9) and max(want) > 0.4
+    assert {e.control for e in got} == {"envelope"} and {e.device for e in got} == {"mic"}
+
+    stop = threading.Event()
+    stop.set()
+    mic._run(stop)  # FAS_CONTROL_AUDIO=clock (the tests): no microphone is opened, and it says so
+    assert mic.status().state == "lost" and "FAS_CONTROL_AUDIO=clock" in mic.status().detail
