@@ -220,3 +220,13 @@ def test_the_played_take_starts_where_the_first_sample_is_heard():
     looped.tick(origin)
     assert looped.position(origin) == 980_000_000 and looped.pass_index(origin) == 0  # before A is heard
     assert looped.position(origin + 1_020_000_000) == 1_000_000_000 and looped.pass_index(origin + 1_020_000_000) == 2
+
+
+def test_punch_or_loop_without_a_played_take_is_one_clear_error(tmp_path, capsys):
+    from fas_control.cli import main
+
+    mapping = tmp_path / "map.toml"
+    mapping.write_text(LIVE_MAPPING)
+    assert main(["live", "--mapping", str(mapping), "--loop", "1:2", "--headless", "--seconds", "0.1"]) == 2
+    assert capsys.readouterr().err.strip().endswith("--loop: needs --play TAKE (the take whose section is "
+                                                     "replaced or repeated)")

@@ -62,7 +62,9 @@ def run(args):
         from fas_control.takes.live_layers import LivePlan
 
         plan = LivePlan(args, pipeline)
-    from fas_control.takes.live_layers import attach_soundtrack, open_soundtrack
+    from fas_control.takes.live_layers import attach_soundtrack, check_without_play, open_soundtrack
+
+    check_without_play(args)
 
     audio_header = {}
     timeline = open_soundtrack(args, audio_header, plan)  # --audio: the take is stamped on its clock

@@ -110,6 +110,14 @@ class LivePlan:
         return written
 
 
+def check_without_play(args) -> None:
+    """--punch and --loop act on a played take: without --play they are an error, not ignored."""
+    given = [o for o, v in (("--punch", getattr(args, "punch", None)), ("--loop", getattr(args, "loop", None))) if v]
+    if given and not getattr(args, "play", None):
+        raise FasError(f"{' and '.join(given)}: {'needs' if len(given) == 1 else 'need'} --play TAKE "
+                       "(the take whose section is replaced or repeated)")
+
+
 def open_soundtrack(args, header: dict, plan: LivePlan | None = None, sink=None):
     """The --audio timeline (on the sound card, else a clock-only sink; or `sink`), its entry put in
     the take header; None without --audio. The live loop starts it with frame 0."""
