@@ -152,3 +152,57 @@ def test_an_overdub_on_a_drifting_clock_holds_what_the_live_loop_showed(tmp_path
         return [v.copy() for _, _, v in replay_frames(take, pipe, FPS)]
     first, second = replay(), replay()
     assert len(first) >= len(shown) - 1 and all(np.array_equal(a, b) for a, b in zip(first, second))
+
+
+class PortAudioStream:
+    """An OutputStream as PortAudio runs one (the device side, simulated): a stream clock, and a
+    callback per block saying at which stream time its first sample reaches the DAC."""
+
+    latency = 0.01
+
+    def __init__(self, samplerate, channels, dtype, callback):
+        self.rate, self.channels, self.callback = samplerate, channels, callback
+        self.time = 50.0
+        self.blocks = []
+
+    def start(self):
+        pass
+
+    def stop(self):
+        pass
+
+    def close(self):
+        pass
+
+    def play_block(self, frames, dac_time):
+        from types import SimpleNamespace
+
+        out = np.full((frames, self.channels), 9.0, np.float32)
+        self.callback(out, frames, SimpleNamespace(outputBufferDacTime=dac_time), None)
+        self.blocks.append(out.copy())
+
+
+def test_the_sound_card_sink_counts_the_cards_frames_and_loops_the_samples(tmp_path):
+    import time
+
+    from fas_control.audio.player import SoundCardSink
+
+    rate = 48000
+    samples = (np.arange(rate, dtype=np.float32) / rate)  # sample i holds i / rate: where it came from
+    soundfile.write(str(tmp_path / "ramp.wav"), samples, rate, subtype="FLOAT")
+    sink = SoundCardSink(Soundtrack.load(tmp_path / "ramp.wav"), stream_factory=PortAudioStream)
+    sink.prepare()
+    assert sink.latency_s == 0.01
+    sink.start(at_s=0.5, loop=(0.5, 0.6))
+    stream = sink._stream
+    card = 1.0 / 1.01  # the card's clock: 480 frames take 9.9 ms of stream time (1 % fast)
+    for i in range(25):
+        stream.play_block(480, 50.01 + i * 0.01 * card)
+    played = np.concatenate(stream.blocks)[:, 0]
+    index = 24000 + np.arange(len(played))
+    index = np.where(index < 28800, index, 24000 + (index - 24000) % 4800)  # restarts at A = 0.5 s
+    assert np.array_equal(played, samples[index])
+    stream.time = 50.01 + 24 * 0.01 * card + 0.002  # 2 ms into the last block's sound
+    elapsed = sink.elapsed_ns(time.monotonic_ns())
+    assert abs(elapsed - (24 * 480 / rate + 0.002) * 1e9) < 1e6  # the frames heard, not the stream seconds
+    assert abs(sink.position_ns(time.monotonic_ns()) - (0.5 + (0.242 % 0.1)) * 1e9) < 1e6

@@ -112,8 +112,9 @@ class SoundCardSink(AudioSink):
 
     name = "sound card"
 
-    def __init__(self, soundtrack: Soundtrack):
+    def __init__(self, soundtrack: Soundtrack, stream_factory=None):
         super().__init__(soundtrack)
+        self._stream_factory = stream_factory  # default sounddevice.OutputStream
         self._stream = None
         self._lock = threading.Lock()
         self._handed = 0  # frames handed to the card since the start (unwrapped)
@@ -121,13 +122,16 @@ class SoundCardSink(AudioSink):
         self._stream_start = 0.0
 
     def prepare(self) -> None:
-        import sounddevice
-
         if self._stream is not None:
             return
+        factory = self._stream_factory
+        if factory is None:
+            import sounddevice
+
+            factory = sounddevice.OutputStream
         track = self.soundtrack
-        self._stream = sounddevice.OutputStream(samplerate=track.rate, channels=track.samples.shape[1],
-                                                dtype="float32", callback=self._callback)
+        self._stream = factory(samplerate=track.rate, channels=track.samples.shape[1], dtype="float32",
+                               callback=self._callback)
         self.latency_s = float(self._stream.latency)
 
     def _callback(self, out, frames, when, _status) -> None:
