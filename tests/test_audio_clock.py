@@ -120,7 +120,8 @@ def test_loop_passes_wrap_with_the_soundtrack_and_keep_its_clock(tmp_path):
     want = sorted(pos for pos, p in shown.values() if p == 1)  # pass 1's frames, on the played take's time
     inside = (pass_one.times_ns >= want[0]) & (pass_one.times_ns <= want[-1])
     assert pass_one.times_ns[inside].tolist() == want and len(want) > 10
-    assert read_source(written[0]).header["audio"]["offset_s"] == 0.0  # a pass lies on the played take
+    audio = read_source(written[0]).header["audio"]
+    assert audio["offset_s"] == 0.0 and "loop" not in audio  # a pass lies on the played take's timeline
 
 
 def test_an_overdub_on_a_drifting_clock_holds_what_the_live_loop_showed(tmp_path):

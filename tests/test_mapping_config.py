@@ -103,7 +103,7 @@ def test_unknown_device_key_and_bad_spec():
         parse_mapping('[devices]\na = { spec = "mdi:nano" }\n'
                       'b = { spec = "serial:/dev/ttyACM0", profile = "korg-nanokontrol2" }\n', "e.toml")
     assert str(info.value).splitlines() == [
-        "e.toml:2: devices.a.spec: unknown scheme 'mdi' (one of hid, midi, midifile, openface, osc, serial, sim, take, web)",
+        "e.toml:2: devices.a.spec: unknown scheme 'mdi' (one of audio, hid, midi, midifile, openface, osc, serial, sim, take, web)",
         "e.toml:3: devices.b.profile: profile 'korg-nanokontrol2' is for a midi device, the spec opens a serial one"]
 
 

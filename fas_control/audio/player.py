@@ -183,6 +183,3 @@ def open_player(soundtrack: Soundtrack | None, want_card: bool = True) -> AudioS
         log.info("audio: %s; playing on a clock only (nothing is heard)", problem)
     return ClockOnlySink(soundtrack)
 
-
-def envelope_is_silent(samples: np.ndarray) -> bool:
-    return not np.any(np.abs(samples) > 0)

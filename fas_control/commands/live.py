@@ -62,7 +62,7 @@ def run(args):
         from fas_control.takes.live_layers import LivePlan
 
         plan = LivePlan(args, pipeline)
-    from fas_control.takes.live_layers import attach_soundtrack, check_without_play, open_soundtrack
+    from fas_control.takes.live_layers import attach_soundtrack, check_without_play, open_soundtrack, take_seconds
 
     check_without_play(args)
 
@@ -136,7 +136,7 @@ def run(args):
     watchdog = ShutdownWatchdog(session.stop_event, SHUTDOWN_TIMEOUT_S + (PARK_TIMEOUT_S if actuators else 0.0))
     with stop_on_signals(session.stop_event):
         try:
-            summary = session.run(duration_s=args.seconds if plan is None else plan.seconds(args.seconds))
+            summary = session.run(duration_s=take_seconds(args, plan, timeline))
         finally:
             if timeline is not None:
                 timeline.stop()

@@ -95,7 +95,8 @@ class LivePlan:
                 if isinstance(track.header.get("audio"), dict):  # a pass lies on the played take's timeline
                     from fas_control.audio.sync import audio_offset_s
 
-                    more["audio"] = {**track.header["audio"], "offset_s": audio_offset_s(self.base)}
+                    more["audio"] = {**{k: v for k, v in track.header["audio"].items() if k != "loop"},
+                                     "offset_s": audio_offset_s(self.base)}
                 write_track_take(path, track, more)
                 written.append(path)
                 if whole or not wholes:
@@ -108,6 +109,16 @@ class LivePlan:
                 chosen = f"; {self.new} is {wholes[-1].name} (take choose {self.new} N picks another)"
         say(f"layers: wrote {', '.join(map(str, written))} (the performance itself: {pass_log}){chosen}")
         return written
+
+
+def take_seconds(args, plan: LivePlan | None, timeline) -> float | None:
+    """How long the live take runs: --seconds; else a pass ends with TAKE (a loop runs until stopped),
+    and a take with only a soundtrack ends with it; None: until stopped."""
+    if plan is not None:
+        return plan.seconds(args.seconds)
+    if args.seconds is None and timeline is not None:
+        return timeline.sink.soundtrack.seconds - timeline.at_s
+    return args.seconds
 
 
 def check_without_play(args) -> None:
