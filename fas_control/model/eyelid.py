@@ -29,7 +29,7 @@ QUADRATURE = 15       # samples of the lateral blur
 FADE_SLOPE = 1.875    # max |d/dt| of 1 - smootherstep(t)
 RAISE_SAFETY = 0.6    # the raise turn stays below this fraction of the fold limit
 DENSE_LIMIT = 200_000  # weights with at most this many entries are kept dense
-RADIAL_START, RADIAL_END = 0.3, 0.8  # the turn fades out this far off the lid sphere (of its radius)
+RADIAL_START, RADIAL_END = 0.6, 1.5  # the turn fades out this far off the lid sphere (of its radius)
 
 
 @dataclass
