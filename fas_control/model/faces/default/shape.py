@@ -416,7 +416,7 @@ def feature_height(u, v, x, y, z):
     r2 = _LID_RADIUS ** 2 - (ax - cx) ** 2 - (y - cy) ** 2
     lid = np.where(r2 > 0, cz + np.sqrt(np.maximum(r2, 0.0)) - z, -10.0)
     near_eye = smoothstep((1.6 - np.hypot(au - EYE_CENTER_U, v - EYE_ROW)) / 0.3)
-    h = h + near_eye * (_smooth_max(h, lid, 0.2) - h)
+    h = h + near_eye * (_smooth_max(h, lid, 0.35) - h)
     # around the opening (the corners included) the skin lies on the lid sphere itself
     t = _eye_t(au)
     seam = EYE_ROW + eye_tilt(au)
@@ -434,10 +434,10 @@ def feature_height(u, v, x, y, z):
     d_lo = (seam - eye_lower_offset(au)) - v
     along = 1.0 - smoothstep((np.abs(_eye_t(au)) - 0.9) / 0.35)
     d = np.where(v >= seam, d_up, d_lo)
-    h -= along * 0.085 * _gauss(np.maximum(d, 0.0), 0.06)
+    h -= along * 0.085 * _gauss(np.maximum(d, 0.0), 0.1)
     # upper lid crease (the fold above the lid) and a faint line under the lower lid
     crease = 1.0 - smoothstep((np.abs(_eye_t(au)) - 0.7) / 0.45)
-    h -= crease * (0.05 * _gauss(d_up - 0.3, 0.08) + 0.025 * _gauss(d_lo - 0.22, 0.07))
+    h -= crease * (0.06 * _gauss(d_up - 0.3, 0.12) + 0.03 * _gauss(d_lo - 0.22, 0.14))
     return h
 
 
