@@ -29,6 +29,8 @@ QUADRATURE = 15       # samples of the lateral blur
 FADE_SLOPE = 1.875    # max |d/dt| of 1 - smootherstep(t)
 RAISE_SAFETY = 0.6    # the raise turn stays below this fraction of the fold limit
 DENSE_LIMIT = 200_000  # weights with at most this many entries are kept dense
+CORNER_MIRROR = 0.25  # past each corner the mirrored lid turn fades out over this x the eye's width
+CORNER_RAMP = 0.4     # ... and rises from the seam's height over this x the angular reach
 RADIAL_START, RADIAL_END = 0.6, 1.5  # the turn fades out this far off the lid sphere (of its radius)
 
 
@@ -67,6 +69,19 @@ def _hat_matrix(s_query, s_nodes):
     cols = np.column_stack([j, j + 1]).ravel()
     vals = np.column_stack([1.0 - t, t]).ravel()
     return sp.csr_matrix((vals, (rows, cols)), shape=(len(s), n))
+
+
+def _corner_mirror(s_query, h_query, s_nodes, reach):
+    """Sparse weights of the margin samples mirrored about each corner, for queries beyond the
+    corners: the skin past a corner turns with the lid beside it, fading (C2) to 0 over
+    CORNER_MIRROR x the eye's width and rising (C2) from 0 at the margin's height over
+    CORNER_RAMP x reach (so the corner and the skin at or below the seam never move)."""
+    lo, hi = s_nodes[0], s_nodes[-1]
+    past = np.where(s_query < lo, lo - s_query, np.where(s_query > hi, s_query - hi, 0.0))
+    mirrored = np.where(s_query < lo, 2.0 * lo - s_query, 2.0 * hi - s_query)
+    weight = ((past > 0) * (1.0 - smootherstep(past / (CORNER_MIRROR * (hi - lo))))
+              * smootherstep(h_query / (CORNER_RAMP * reach)))
+    return sp.diags(weight) @ _hat_matrix(mirrored, s_nodes)
 
 
 def boundary_graph(faces, n_vertices):
@@ -171,7 +186,7 @@ def build_eyelid(name, params, vertices, faces, landmarks, exclude=(), jaw_index
     index, h, fade = index[keep], h[keep], fade[keep]
     xi = np.linspace(-1.0, 1.0, QUADRATURE)
     s_q = s_all[index][:, None] + BLUR * (h * rho_mean)[:, None] * xi[None, :]
-    hats = _hat_matrix(s_q.ravel(), s_u)
+    hats = _hat_matrix(s_q.ravel(), s_u) + _corner_mirror(s_q.ravel(), np.repeat(h, QUADRATURE), s_u, reach)
     rows = np.repeat(np.arange(len(index)), QUADRATURE)
     gather = sp.csr_matrix((np.repeat(fade, QUADRATURE) / QUADRATURE, (rows, np.arange(len(rows)))),
                            shape=(len(index), len(rows)))
