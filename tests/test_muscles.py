@@ -233,7 +233,8 @@ def _outside_blend_bands(kind, pts):
         cos_z = math.cos(math.radians(p["zone"]))
         t = (x / r - cos_z) / (1 - cos_z)                       # the head lies along +x
         tau = (r - p["fall_start"]) / (p["fall_end"] - p["fall_start"])
-        return (t > mm.LINEAR_ZONE_BLEND + 0.01) & (tau < 1 - mm.LINEAR_END_BLEND - 0.01) \
+        return ((t > mm.LINEAR_ZONE_BLEND + 0.01) & (tau < 1 - mm.LINEAR_END_BLEND - 0.01) \
+            & (r > mm.LINEAR_APEX_BLEND * p["fall_start"] + 0.01)) \
             | (t < -mm.LINEAR_ZONE_BLEND - 0.01) | (tau > 1 + mm.LINEAR_END_BLEND + 0.01)
     rho = np.hypot(x / 4, y / 2)
     if kind == "sphincter_mouth":
@@ -246,6 +247,16 @@ def _outside_blend_bands(kind, pts):
     ends = (lam > mm.SHEET_END_BLEND + 0.01) & (lam < 2 - mm.SHEET_END_BLEND - 0.01) \
         | (lam < -mm.SHEET_END_BLEND - 0.01) | (lam > 2 + mm.SHEET_END_BLEND + 0.01)
     return ends & (np.abs(np.abs(x) - 1) > 0.11)
+
+
+def test_linear_smooth_has_no_kink_at_the_tail():
+    """The paper's field is A * R * v near the tail: |d| / r stays finite, a cone (a kink at the apex);
+    the smooth variant fades in from the tail, so |d| / r -> 0 there (the field is C1 through it)."""
+    axis = np.array([1.0, 0.3, 0.0]) / np.linalg.norm([1.0, 0.3, 0.0])
+    for r in (1e-2, 1e-3):
+        pts = np.array([axis * r])
+        assert np.linalg.norm(disp("linear", pts, 1.0, "paper")) / r > 0.5
+        assert np.linalg.norm(disp("linear", pts, 1.0, "smooth")) / r < 20 * r
 
 
 @pytest.mark.parametrize("kind", list(PARAMS))

@@ -19,6 +19,7 @@ EYE_MAX_ACTIVATION = 2.0  # lids reach the major axis at this activation, never 
 # bend at each seam spreads over many triangles (bench/mesh_health.py measures both).
 LINEAR_ZONE_BLEND = 0.4    # of the normalised cone coordinate t = (cos mu - cos Z) / (1 - cos Z)
 LINEAR_END_BLEND = 0.2     # of the fall-off span (fe - fs), each side of fe
+LINEAR_APEX_BLEND = 0.5    # of fall_start: the field fades in (C2) from the tail, the cone's apex
 MOUTH_EDGE_BLEND = 0.5     # of f = 1 - rho: the bulge rises over 1 >= rho >= 0.5
 MOUTH_EDGE_SOFT = 0.15     # of f: the in-plane pull's C1 corner at the ellipse, each side
 EYE_EDGE_BLEND = 0.4       # of 1 - rho
@@ -94,6 +95,7 @@ def linear(points, head, tail, fall_start, fall_end, zone, a=1.0, variant="smoot
         t = (cos_mu - cos_zone) / (1.0 - cos_zone)
         inside = (r > 0) & (t > -w) & (tau < 1.0 + e)
         angular = np.where(t >= w, 1.0 - cos_mu / cos_zone, -(1.0 - cos_zone) / cos_zone * soft_ramp(t, w))
+        radial = radial * smootherstep(r / (LINEAR_APEX_BLEND * fall_start)) if fall_start > 0 else radial
     factor = np.where(inside, a * angular * radial, 0.0)
     return factor[:, None] * v
 
