@@ -67,11 +67,14 @@ for k in range(n):
         p.update(fall_start=fs, fall_end=fs + span, zone=zone, _gain=gain)
         return p, mg
     w, mv = evaluate(change)
-    need = {k: float(v) for k, v in (x.split("=") for x in __import__("os").environ.get("NEED", "").split(",") if x)}
+    spec = [x for x in __import__("os").environ.get("NEED", "").split(",") if x]
+    need = {k: float(v) for k, v in (x.split("=") for x in spec if "=" in x)}
+    floor = {k: float(v) for k, v in (x.split(">") for x in spec if ">" in x)}
     def comp(k):
         lab, ax = k.split(".")
         return float(mv[lab]["xyz".index(ax)])
     pen = sum(100 * (max(0.0, v - comp(k)) if v > 0 else max(0.0, comp(k) - v)) for k, v in need.items())
+    pen += sum(100 * max(0.0, v - comp(k)) for k, v in floor.items())
     results.append((max(w) + pen, w, dict(dx=dx, dy=dy, dz=dz, fs=fs, fe=fs + span, zone=zone, margin=mg, gain=gain), mv))
 results.sort(key=lambda t: t[0])
 for s, w, prm, mv in results[:8]:

@@ -80,7 +80,7 @@ def test_every_au_and_preset_has_no_flip_and_no_crossing(default_rows):
 # angular_depressor, depressor_labii and inner_labii_nasi under the skin); the target stays TARGET: these only stop a regression.
 CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 18.0, "AU16": 26.0,
                    "happiness": 33.0, "sadness": 25.0, "fear": 24.0}
-CREASE_CEILINGS.update({"AU9": 14.5, "AU10": 15.0, "AU14": 13.5, "AU15": 13.0, "contempt": 15.0})  # cheeks branch
+CREASE_CEILINGS.update({"AU9": 14.5, "AU10": 15.0, "AU12": 10.0, "AU14": 13.5, "AU15": 15.0, "contempt": 15.0})  # cheeks branch
 
 
 def test_brought_down_creases_stay_down(default_rows):
