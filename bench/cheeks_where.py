@@ -60,7 +60,7 @@ for label, st in mh.cases(lib, emo, 12, 1):
             break
         f0, f1 = hc.pairs[e]
         c = face.vertices[np.intersect1d(hc.faces[f0], hc.faces[f1])].mean(0)
-        if c[0] < -1e-6 or any(np.linalg.norm(c - s) < 0.15 for s in seen):
+        if any(np.linalg.norm(c - s) < 0.15 for s in seen):
             continue
         seen.append(c)
         near = min(lm, key=lambda k: np.linalg.norm(lm[k] - c))
