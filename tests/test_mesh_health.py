@@ -82,6 +82,7 @@ CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 1
                    "happiness": 33.0, "sadness": 25.0, "fear": 24.0}
 CREASE_CEILINGS.update({"AU1": 26.0, "AU4": 16.0, "AU5": 18.0, "AU6": 24.0, "AU7": 18.0, "AU43": 24.0, "AU45": 24.0,
                         "AU46": 24.0, "happiness": 24.0, "sadness": 24.5, "fear": 20.0, "anger": 21.0})  # eyes branch
+CREASE_CEILINGS.update({"AU9": 14.5, "AU10": 15.0, "AU12": 10.0, "AU14": 13.5, "AU15": 15.0, "contempt": 15.0})  # cheeks branch
 
 
 def test_brought_down_creases_stay_down(default_rows):
