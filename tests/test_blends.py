@@ -85,10 +85,10 @@ def test_smooth_seams_are_c1(seam):
         assert step > 1e-3 or _slope_jump(f_paper, pts, nor) > 0.05, f"{seam}: the paper has a kink or step here"
 
 
-@pytest.mark.parametrize("roundness", [0.0, 0.6, 1.0])
-def test_jaw_weight_band_is_c1_below_the_corners_and_on_the_chin(roundness):
+@pytest.mark.parametrize("roundness, corner_drop", [(0.0, 0.0), (0.6, 0.0), (1.0, 0.0), (1.0, 0.5), (0.6, 0.5)])
+def test_jaw_weight_band_is_c1_below_the_corners_and_on_the_chin(roundness, corner_drop):
     corners = np.array([[-1.5, 0.0, 0.0], [1.5, 0.0, 0.0]])
-    weight = lambda p: _jaw_weight(p, corners, roundness)  # noqa: E731
+    weight = lambda p: _jaw_weight(p, corners, roundness, corner_drop)  # noqa: E731
     for x in (-4.0, -2.5, -1.5, -0.7, 0.0, 0.7, 1.5, 2.5, 4.0):    # vertical lines through the band
         ys = np.linspace(-0.3, -4.0, 60)
         pts = np.column_stack([np.full_like(ys, x), ys, 0 * ys])
@@ -99,8 +99,8 @@ def test_jaw_weight_band_is_c1_below_the_corners_and_on_the_chin(roundness):
         assert _slope_jump(weight, pts, np.tile(X, (81, 1))) < 50 * H
 
 
-def _jaw_weight(points, corners, roundness):
-    idx, w = jm.jaw_weights(points, corners, np.zeros(3), Y, Z, 0.0, 1.5, roundness)
+def _jaw_weight(points, corners, roundness, corner_drop=0.0):
+    idx, w = jm.jaw_weights(points, corners, np.zeros(3), Y, Z, 0.0, 1.5, roundness, corner_drop=corner_drop)
     full = np.zeros(len(points))
     full[idx] = w
     return full[:, None]
@@ -112,11 +112,26 @@ def test_rounded_jaw_opening_is_not_a_v():
     corners = np.array([[-1.5, 0.0, 0.0], [1.5, 0.0, 0.0]])
     xs = np.linspace(-1.45, 1.45, 59)
     lip = np.column_stack([xs, np.full_like(xs, -1e-3), 0 * xs])
-    rays, rounded = _jaw_weight(lip, corners, 0.0)[:, 0], _jaw_weight(lip, corners, 1.0)[:, 0]
+    rays, rounded = _jaw_weight(lip, corners, 0.0)[:, 0], _jaw_weight(lip, corners, 1.0, 0.5)[:, 0]
     quarter = np.abs(np.abs(xs) - 1.125) < 0.03                       # three quarters of the way out
     assert np.all(rounded[quarter] > 1.5 * rays[quarter])
     assert rounded[np.argmin(np.abs(xs))] == pytest.approx(1.0, abs=1e-6)
     assert np.all(np.diff(rounded[xs >= 0]) <= 1e-12)                # falls monotonically to the corner
+
+
+@pytest.mark.parametrize("corner_drop", [0.0, 0.5, 1.0])
+def test_jaw_corners_never_tear(corner_drop):
+    """With a corner drop the corners move `corner_drop` of the way with the jaw, the upper lip near
+    them follows: above and below the line the weights meet at the corners and beyond them, the
+    upper lip's middle stays."""
+    corners = np.array([[-1.5, 0.0, 0.0], [1.5, 0.0, 0.0]])
+    xs = np.concatenate([np.linspace(-4.0, -1.5, 26), np.linspace(1.5, 4.0, 26)])
+    above = _jaw_weight(np.column_stack([xs, np.full_like(xs, 1e-7), 0 * xs]), corners, 1.0, corner_drop)[:, 0]
+    below = _jaw_weight(np.column_stack([xs, np.full_like(xs, -1e-7), 0 * xs]), corners, 1.0, corner_drop)[:, 0]
+    np.testing.assert_allclose(above, below, atol=1e-5)
+    np.testing.assert_allclose(below[[25, 26]], corner_drop, atol=1e-5)     # at the corners
+    upper_middle = _jaw_weight(np.array([[0.0, 1e-3, 0.0]]), corners, 1.0, corner_drop)[0, 0]
+    assert upper_middle == pytest.approx(0.0, abs=1e-9)
 
 
 @pytest.mark.parametrize("a", [0.65, 1.0, 1.6, 2.0])

@@ -415,8 +415,10 @@ def test_jaw_opens_a_gap_between_the_lips_and_keeps_the_corners(deformer, face):
     gap = v[lm["upper_lip_center"], 1] - v[lm["lower_lip_center"], 1]
     assert gap > rest_gap + 0.25
     np.testing.assert_allclose(v[lm["upper_lip_center"]], face.vertices[lm["upper_lip_center"]], atol=1e-12)
-    for side in ("left", "right"):
-        np.testing.assert_allclose(v[lm[f"mouth_corner_{side}"]], face.vertices[lm[f"mouth_corner_{side}"]], atol=1e-9)
+    lower_drop = face.vertices[lm["lower_lip_center"], 1] - v[lm["lower_lip_center"], 1]
+    for side in ("left", "right"):  # the corners go down part of the way (jaw weight.corner_drop), no further
+        corner_drop = face.vertices[lm[f"mouth_corner_{side}"], 1] - v[lm[f"mouth_corner_{side}"], 1]
+        assert 0.0 <= corner_drop < 0.6 * lower_drop
     assert v[lm["chin"], 1] < face.vertices[lm["chin"], 1] - 0.25
     np.testing.assert_array_equal(deformer.deform({}, jaw=0.0), face.vertices)
 

@@ -157,7 +157,7 @@ class Deformer:
             middle = _level(middle[None], lm[j.below], j.up)[0]
         cavity = np.setdiff1d(part_vertices(self.face, "mouth_inner"), self._rigid)
         idx, w = jaw_math.jaw_weights(self.rest, corners, middle, j.up, j.forward, j.margin_length, j.falloff,
-                                      j.roundness, cavity)
+                                      j.roundness, cavity, j.corner_drop)
         soft = self.face.faces[~np.isin(self.face.faces, self._rigid).all(axis=1)]  # skin and mouth cavity
         idx, w = jaw_math.bounded(self.rest, soft, idx, w, j.up, j.forward, j.floor, j.back, j.fade)
         bad = [v for v, _ in j.overrides if v >= len(self.rest)]

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from .muscles import hermite, smootherstep
+from .muscles import smootherstep
 
 SIDE_FALLOFF = 2.0  # rounded shape: the band is this much wider one half-width beyond the corners
 CAVITY_DEPTH = 0.75  # of the half depth behind the corners: where the cavity's floor moves whole
-CORNER_ROUND = 0.3  # rounded shape: the last 2 x this of the half-width rounds (C1) into the corner
+CORNER_SHARE_RUN = 0.5  # with a corner drop: the upper lip's share rises over the last 2 x this of the half-width
 
 
 def rotation_matrix(axis, degrees: float) -> np.ndarray:
@@ -28,7 +28,13 @@ def opening_heights(lateral_coords, corners_2d, middle_2d):
     return np.interp(lateral_coords, xs, ys), c0, c1
 
 
-def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness=0.0, cavity=None):
+def rise(s):
+    """The least-curvature C1 rise from 0 (slope 0) at s <= 0 to 1 (slope 0) at s >= 1: two parabolas."""
+    s = np.clip(s, 0.0, 1.0)
+    return np.where(s < 0.5, 2.0 * s * s, 1.0 - 2.0 * (1.0 - s) ** 2)
+
+
+def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness=0.0, cavity=None, corner_drop=0.0):
     """Region and weight rule: (indices of jaw vertices, their weights in [0, 1]).
 
     The opening line runs corner - middle - corner in the front plane (lateral, up), flat beyond
@@ -37,9 +43,13 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
     w_rays (the paper's rule): a C2 ramp (smootherstep) of the distance to the two rays running
     outward from the (margin-lowered) corners, over b; the lower lip drops as a V.
     w_round: with t the lateral position (-1 and 1 at the corners) and d the depth below the
-    line, 1 - L(t) (1 - S(d / b)), L(t) = t^2 rounded C1 into 1 at the corners and 1 beyond, S
-    the C2 ramp: the lower lip drops as a parabola (a rounded opening), its middle and the chin
-    below it move whole. b = falloff between the corners, growing (C2) to SIDE_FALLOFF x falloff
+    line, 1 - (1 - c K(t)) L(t) (1 - S(d / b)), L(t) the least-curvature C1 rise from 0 (slope 0)
+    at t = 0 to 1 (slope 0) at the corners (two parabolas, 2 t^2 and 1 - 2 (1 - t)^2), 1 beyond,
+    S the C2 ramp: the lower lip drops as a rounded U, its middle and the chin below it move whole.
+    c = `corner_drop`: the corners go down c of the way with the jaw and the upper lip near them
+    follows, c K(t) (1 - S(h / b)) at height h above the line (K: 0 at t = 1 - 2 CORNER_SHARE_RUN
+    .. 1 at the corners, C2, 1 beyond), so the corner is one weight on both lips (no tear), the
+    opening's ends round off and the lower lip's bend spreads over the whole mouth. b = falloff between the corners, growing (C2) to SIDE_FALLOFF x falloff
     one half-width beyond them (a wide band on the jaw's sides, which shades smoothly).
     Both are 0 at the corners and continuous everywhere except across the opening between them.
     `cavity` (vertex indices of a mouth cavity joined to the lips' inner edges, or None): there
@@ -68,13 +78,17 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
         to_ray0 = np.where(p2[:, 0] < r0[0], np.abs(p2[:, 1] - r0[1]), np.hypot(*(p2 - r0).T))
         to_ray1 = np.where(p2[:, 0] > r1[0], np.abs(p2[:, 1] - r1[1]), np.hypot(*(p2 - r1).T))
         weight += (1.0 - roundness) * smootherstep(np.minimum(to_ray0, to_ray1) / band)
+    depth = heights - margin - p2[:, 1]
     if roundness > 0.0:
-        t0 = 1.0 - 2.0 * CORNER_ROUND
-        L = np.where(t < t0, t * t, np.where(t < 1.0, hermite(t, t0, 1.0, t0 * t0, 2.0 * t0, 1.0, 0.0), 1.0))
-        depth = heights - margin - p2[:, 1]
+        L = rise(t)
         weight += roundness * (1.0 - L * (1.0 - smootherstep(depth / band)))
     weight = np.clip(weight, 0.0, 1.0)
-    inside = below
+    # the corners' share rB: continuous across the line beyond and at the corners (no tear)
+    share = roundness * corner_drop * np.where(
+        below, 1.0, rise((t - 1.0) / (2.0 * CORNER_SHARE_RUN) + 1.0) * (1.0 - smootherstep(-depth / band)))
+    rule = weight
+    weight = share + (1.0 - share) * np.where(below, rule, 0.0)
+    inside = below | (share > 0)
     if cavity is not None and len(cavity):
         cavity = np.asarray(cavity, dtype=np.int64)
         depth = np.clip(0.5 * (c2_forward(corners, forward) - np.asarray(points)[cavity] @ forward), 0.0, None)
@@ -82,9 +96,11 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
         with np.errstate(divide="ignore", invalid="ignore"):
             ramp = np.where(depth > 0, smootherstep(drop / np.where(depth > 0, depth, 1.0) + 0.5), (drop > 0) * 1.0)
         # deep in the cavity the floor moves whole: the corner rule gives way to 1 (C2 in depth)
-        rule = weight[cavity]
-        weight[cavity] = (rule + (1.0 - rule) * smootherstep(depth / CAVITY_DEPTH)) * ramp
-        inside = below.copy()
+        rule = rule[cavity]
+        lip = share[cavity] * (1.0 - smootherstep(depth / CAVITY_DEPTH))  # the lips' share, not the roof
+        floor = (rule + (1.0 - rule) * smootherstep(depth / CAVITY_DEPTH)) * ramp
+        weight[cavity] = lip + (1.0 - lip) * floor
+        inside = inside.copy()
         inside[cavity] = True
     index = np.flatnonzero(inside & (weight > 0))
     return index, weight[index]
@@ -138,8 +154,8 @@ def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fa
     return index[keep], w[keep]
 
 
-NECK_CLEAR = 1.0   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
-NECK_RAMP = 2.0    # ... and rises (C2) to full over this height
+NECK_CLEAR = 0.9   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
+NECK_RAMP = 2.5    # ... and rises (C2) to full over this height
 
 
 def _above_open_end(points, faces, p, up, floor_height):

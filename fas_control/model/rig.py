@@ -423,10 +423,10 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         floor = check.point(region["floor"], at("region"), "jaw: region.floor") if "floor" in region else None
         back = check.point(region["back"], at("region"), "jaw: region.back") if "back" in region else None
         fade = check.number(region.get("fade", 1.5), at("region"), "jaw: region.fade", low=0, low_open=True)
-    roundness = 0.0
-    if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle", "roundness"}:
+    roundness = corner_drop = 0.0
+    if not isinstance(weight, dict) or set(weight) - {"corners", "falloff", "middle", "roundness", "corner_drop"}:
         check.error(at("weight"), "jaw: weight", "must be { corners = [NAME, NAME], falloff = NUMBER, "
-                    "middle = [NAME, ...], roundness = 0..1 }")
+                    "middle = [NAME, ...], roundness = 0..1, corner_drop = 0..1 }")
     else:
         corners = weight.get("corners", ["mouth_corner_left", "mouth_corner_right"])
         if not (isinstance(corners, list) and len(corners) == 2 and all(isinstance(c, str) for c in corners)):
@@ -436,6 +436,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
             check.error(at("weight"), "jaw: weight.middle", "must be a list of landmark names")
         falloff = check.number(weight.get("falloff", 1.5), at("weight"), "jaw: weight.falloff", low=0, low_open=True)
         roundness = check.number(weight.get("roundness", 0.0), at("weight"), "jaw: weight.roundness", 0, 1)
+        corner_drop = check.number(weight.get("corner_drop", 0.0), at("weight"), "jaw: weight.corner_drop", 0, 1)
     overrides = []
     raw_over = raw.get("overrides", [])
     if not isinstance(raw_over, list):
@@ -452,7 +453,8 @@ def _jaw(raw, lines: _Lines, check: _Checker):
     if len(check.errors) > n_errors:
         return None
     return Jaw(pivot, vectors["axis"], vectors["up"], vectors["forward"], dpu, below, margin,
-               tuple(corners), tuple(middle), falloff, overrides, start, roundness or 0.0, floor, back, fade)
+               tuple(corners), tuple(middle), falloff, overrides, start, roundness or 0.0, floor, back, fade,
+               corner_drop or 0.0)
 
 
 def parse_rig(text: str, path: str = "<rig>") -> Rig:

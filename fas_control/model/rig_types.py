@@ -49,3 +49,4 @@ class Jaw:
     floor: object = None    # region.floor: below this point's height the weight fades out (the neck)
     back: object = None     # region.back: behind this point the weight fades out (the back of the head)
     fade: float = 1.5       # region.fade: the length of both fades
+    corner_drop: float = 0.0  # weight.corner_drop: the lip corners' share of the jaw's motion (jaw.py)
