@@ -8,6 +8,7 @@ from .muscles import smootherstep
 SIDE_FALLOFF = 2.0  # rounded shape: the band is this much wider one half-width beyond the corners
 CAVITY_DEPTH = 0.75  # of the half depth behind the corners: where the cavity's floor moves whole
 CORNER_SHARE_RUN = 0.5  # with a corner drop: the upper lip's share rises over the last 2 x this of the half-width
+LIP_SPLIT = 0.65  # the lips' rises (rise()): gentler over the middle 0.65 of the half-width, where the lips are tall
 
 
 def rotation_matrix(axis, degrees: float) -> np.ndarray:
@@ -28,10 +29,11 @@ def opening_heights(lateral_coords, corners_2d, middle_2d):
     return np.interp(lateral_coords, xs, ys), c0, c1
 
 
-def rise(s):
-    """The least-curvature C1 rise from 0 (slope 0) at s <= 0 to 1 (slope 0) at s >= 1: two parabolas."""
+def rise(s, split=0.5):
+    """C1 rise from 0 (slope 0) at s <= 0 to 1 (slope 0) at s >= 1: two parabolas meeting at `split`
+    (0.5: the least largest curvature, 4; further out: curvature 2 / split before it, 2 / (1 - split) after)."""
     s = np.clip(s, 0.0, 1.0)
-    return np.where(s < 0.5, 2.0 * s * s, 1.0 - 2.0 * (1.0 - s) ** 2)
+    return np.where(s < split, s * s / split, 1.0 - (1.0 - s) ** 2 / (1.0 - split))
 
 
 def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness=0.0, cavity=None, corner_drop=0.0):
@@ -80,12 +82,12 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
         weight += (1.0 - roundness) * smootherstep(np.minimum(to_ray0, to_ray1) / band)
     depth = heights - margin - p2[:, 1]
     if roundness > 0.0:
-        L = rise(t)
+        L = rise(t, LIP_SPLIT)
         weight += roundness * (1.0 - L * (1.0 - smootherstep(depth / band)))
     weight = np.clip(weight, 0.0, 1.0)
     # the corners' share rB: continuous across the line beyond and at the corners (no tear)
     share = roundness * corner_drop * np.where(
-        below, 1.0, rise((t - 1.0) / (2.0 * CORNER_SHARE_RUN) + 1.0) * (1.0 - smootherstep(-depth / band)))
+        below, 1.0, rise((t - 1.0) / (2.0 * CORNER_SHARE_RUN) + 1.0, LIP_SPLIT) * (1.0 - smootherstep(-depth / band)))
     rule = weight
     weight = share + (1.0 - share) * np.where(below, rule, 0.0)
     inside = below | (share > 0)
@@ -114,11 +116,12 @@ def c2_forward(corners, forward):
 def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fade=1.5):
     """The weights faded out along the skin past the jaw proper (the neck, the back of a whole head).
 
-    The jaw proper is the region's vertices at or above the height of `floor` and at or in front
-    of `back` (either may be None); every other jaw vertex is scaled by S(1 - g / fade), g its
-    shortest path over the mesh edges (`faces`) to the jaw proper, so the chin's motion spreads
-    over `fade` of skin under the chin and down the neck instead of folding there. Vertices
-    whose weight becomes 0 are dropped.
+    Behind `back` a vertex is scaled by S(1 - b / fade), b its depth behind that point (toward
+    the ears and the back of the head). The jaw proper is the region's vertices at or above the
+    height of `floor` (either may be None); every jaw vertex below it is scaled by S(1 - g / fade),
+    g its shortest path over the mesh edges (`faces`) to the jaw proper, so the chin's motion
+    spreads over `fade` of skin under the chin and down the neck instead of folding there.
+    Vertices whose weight becomes 0 are dropped.
     """
     if floor is None and back is None:
         return index, weight
@@ -133,10 +136,11 @@ def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fa
     proper = np.ones(len(index), dtype=bool)
     if floor is not None:
         proper &= p @ up >= np.asarray(floor) @ up
-    if back is not None:
-        proper &= p @ forward >= np.asarray(back) @ forward
+    if back is not None:  # a plane: the graph distance's kinks folded the jaw's sides toward the ears
+        weight = weight * smootherstep(1.0 - np.clip(np.asarray(back) @ forward - p @ forward, 0.0, None) / fade)
     if proper.all():
-        return index, weight
+        keep = weight > 0
+        return index[keep], weight[keep]
     local = np.full(len(points), -1)
     local[index] = np.arange(len(index))
     edges = local[np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])]
@@ -154,8 +158,8 @@ def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fa
     return index[keep], w[keep]
 
 
-NECK_CLEAR = 0.9   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
-NECK_RAMP = 2.5    # ... and rises (C2) to full over this height
+NECK_CLEAR = 1.1   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
+NECK_RAMP = 2.0    # ... and rises (C2) to full over this height
 
 
 def _above_open_end(points, faces, p, up, floor_height):
