@@ -80,6 +80,7 @@ def test_every_au_and_preset_has_no_flip_and_no_crossing(default_rows):
 # angular_depressor, depressor_labii and inner_labii_nasi under the skin); the target stays TARGET: these only stop a regression.
 CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 18.0, "AU16": 26.0,
                    "happiness": 33.0, "sadness": 25.0, "fear": 24.0}
+CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 13.5, "AU26": 21.0, "AU27": 37.0, "surprise": 21.0})  # mouth
 
 
 def test_brought_down_creases_stay_down(default_rows):
@@ -98,9 +99,9 @@ SEAM_CASES = {
     "forehead cone edges": ({"frontalis_major_left": 1.0, "frontalis_major_right": 1.0,
                              "frontalis_outer_left": 1.5, "frontalis_outer_right": 1.5}, 0.0),
 }
-# The jaw band on the whole head is not yet under the target (16-19 degrees at 5k vertices for jaw 1.0:
-# the lower lip bends between fixed corners, docs/model.md); this ceiling only stops it getting worse.
-JAW_BAND_CEILING = 20.0
+# The jaw band on the whole head: 8.7 degrees at 5k for jaw 1.0 (16-19 before the corner share and
+# the lowered pivot, docs/model.md); it must stay under the target.
+JAW_BAND_CEILING = TARGET
 
 
 @pytest.mark.parametrize("case", list(SEAM_CASES))
