@@ -3,11 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .muscles import smootherstep
+from .muscles import hermite, smootherstep
 
 SIDE_FALLOFF = 2.0  # rounded shape: the band is this much wider one half-width beyond the corners
 CAVITY_DEPTH = 0.75  # of the half depth behind the corners: where the cavity's floor moves whole
 CORNER_SHARE_RUN = 0.5  # with a corner drop: the upper lip's share rises over the last 2 x this of the half-width
+CORNER_ROUND = 0.3  # fixed corners: the last 2 x this of the half-width rounds (C1) into the corner
 LIP_SPLIT = 0.65  # the lips' rises (rise()): gentler over the middle 0.65 of the half-width, where the lips are tall
 
 
@@ -45,13 +46,14 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
     w_rays (the paper's rule): a C2 ramp (smootherstep) of the distance to the two rays running
     outward from the (margin-lowered) corners, over b; the lower lip drops as a V.
     w_round: with t the lateral position (-1 and 1 at the corners) and d the depth below the
-    line, 1 - (1 - c K(t)) L(t) (1 - S(d / b)), L(t) the least-curvature C1 rise from 0 (slope 0)
-    at t = 0 to 1 (slope 0) at the corners (two parabolas, 2 t^2 and 1 - 2 (1 - t)^2), 1 beyond,
-    S the C2 ramp: the lower lip drops as a rounded U, its middle and the chin below it move whole.
-    c = `corner_drop`: the corners go down c of the way with the jaw and the upper lip near them
-    follows, c K(t) (1 - S(h / b)) at height h above the line (K: 0 at t = 1 - 2 CORNER_SHARE_RUN
-    .. 1 at the corners, C2, 1 beyond), so the corner is one weight on both lips (no tear), the
-    opening's ends round off and the lower lip's bend spreads over the whole mouth. b = falloff between the corners, growing (C2) to SIDE_FALLOFF x falloff
+    line, 1 - L(t) (1 - S(d / b)), S the C2 ramp, L(t) = rise(t, LIP_SPLIT) (two parabolas, C1,
+    slope 0 at the middle and at the corners, 1 beyond; with fixed corners, corner_drop 0, t^2
+    rounded C1 into 1 over the last 2 CORNER_ROUND): the lower lip drops as a rounded U, its
+    middle and the chin below it move whole.
+    c = `corner_drop`: w = s + (1 - s) w_rule with s = r c below the line and r c K(t) (1 - S(h / b))
+    at height h above it (K = rise(t): 0 at the upper lip's middle, 1 at and beyond the corners):
+    the corners go down c of the way with the jaw, the upper lip near them follows, the corner
+    is one weight on both lips (no tear) and the lower lip's bend is 1 - c of what it was. b = falloff between the corners, growing (C2) to SIDE_FALLOFF x falloff
     one half-width beyond them (a wide band on the jaw's sides, which shades smoothly).
     Both are 0 at the corners and continuous everywhere except across the opening between them.
     `cavity` (vertex indices of a mouth cavity joined to the lips' inner edges, or None): there
@@ -82,7 +84,11 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
         weight += (1.0 - roundness) * smootherstep(np.minimum(to_ray0, to_ray1) / band)
     depth = heights - margin - p2[:, 1]
     if roundness > 0.0:
-        L = rise(t, LIP_SPLIT)
+        if corner_drop > 0.0:
+            L = rise(t, LIP_SPLIT)
+        else:  # fixed corners (the Waters rig): t^2, rounded C1 into the corner over the last 2 CORNER_ROUND
+            t0 = 1.0 - 2.0 * CORNER_ROUND
+            L = np.where(t < t0, t * t, np.where(t < 1.0, hermite(t, t0, 1.0, t0 * t0, 2.0 * t0, 1.0, 0.0), 1.0))
         weight += roundness * (1.0 - L * (1.0 - smootherstep(depth / band)))
     weight = np.clip(weight, 0.0, 1.0)
     # the corners' share rB: continuous across the line beyond and at the corners (no tear)
