@@ -80,13 +80,15 @@ def test_every_au_and_preset_has_no_flip_and_no_crossing(default_rows):
 # angular_depressor, depressor_labii and inner_labii_nasi under the skin); the target stays TARGET: these only stop a regression.
 CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 18.0, "AU16": 26.0,
                    "happiness": 33.0, "sadness": 25.0, "fear": 24.0}
-CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 13.5, "AU26": 21.0, "AU27": 37.0, "surprise": 21.0})  # mouth
 
 
 def test_brought_down_creases_stay_down(default_rows):
     worst = {label: smooth.crease for label, smooth, _ in default_rows}
     for label, ceiling in CREASE_CEILINGS.items():
         assert worst[label] < ceiling, f"{label}: worst new crease {worst[label]:.1f} >= {ceiling} degrees"
+
+
+CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 13.5, "AU26": 21.0, "AU27": 37.0, "surprise": 21.0})  # mouth branch (read at import, before the test runs)
 
 
 # The seams issue 10 names, each driven as hard as the old AUs drove it.
