@@ -13,8 +13,8 @@ import numpy as np
 # Rings behind the lip edge: (half width, height above/below the line (upper, lower), depth, how
 # much the depth follows the lip edge's own curve (1) or a flat arch (0), arch curvature).
 CAVITY_RINGS = (
-    (1.45, 0.16, 0.16, 0.14, 1.0, 0.0),  # the inner roll of the lips (steeper than a 1.38 x 0.10 x 0.18 roll:
-    # the lip edge folds less sharply, in the corners too, under the jaw and the lip muscles)
+    (1.38, 0.16, 0.16, 0.14, 1.0, 0.0),  # the inner roll of the lips (steeper than a 0.10 x 0.18 roll:
+    # the lip edge folds less sharply under the jaw and the lip muscles)
     (1.50, 0.36, 0.36, 0.52, 1.0, 0.0),  # the inner lip surface
     (1.85, 0.98, 0.98, 0.80, 0.6, 0.30),  # the bottom of the vestibule, in front of the gums
     (2.10, 1.10, 1.04, 1.45, 0.0, 0.34),  # over the teeth: gums and the front of the palate
