@@ -91,6 +91,9 @@ def test_brought_down_creases_stay_down(default_rows):
         assert worst[label] < ceiling, f"{label}: worst new crease {worst[label]:.1f} >= {ceiling} degrees"
 
 
+CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 13.5, "AU26": 21.0, "AU27": 37.0, "surprise": 21.0})  # mouth branch (read at import, before the test runs)
+
+
 # The seams issue 10 names, each driven as hard as the old AUs drove it.
 SEAM_CASES = {
     "mouth inner ring (AU23)": ({"orbicularis_oris": 1.0}, 0.0),
@@ -101,9 +104,9 @@ SEAM_CASES = {
     "forehead cone edges": ({"frontalis_major_left": 1.0, "frontalis_major_right": 1.0,
                              "frontalis_outer_left": 1.5, "frontalis_outer_right": 1.5}, 0.0),
 }
-# The jaw band on the whole head is not yet under the target (16-19 degrees at 5k vertices for jaw 1.0:
-# the lower lip bends between fixed corners, docs/model.md); this ceiling only stops it getting worse.
-JAW_BAND_CEILING = 20.0
+# The jaw band on the whole head: 8.7 degrees at 5k for jaw 1.0 (16-19 before the corner share and
+# the lowered pivot, docs/model.md); it must stay under the target.
+JAW_BAND_CEILING = TARGET
 
 
 @pytest.mark.parametrize("case", list(SEAM_CASES))

@@ -7,7 +7,9 @@ from .muscles import hermite, smootherstep
 
 SIDE_FALLOFF = 2.0  # rounded shape: the band is this much wider one half-width beyond the corners
 CAVITY_DEPTH = 0.75  # of the half depth behind the corners: where the cavity's floor moves whole
-CORNER_ROUND = 0.3  # rounded shape: the last 2 x this of the half-width rounds (C1) into the corner
+CORNER_SHARE_RUN = 0.5  # with a corner drop: the upper lip's share rises over the last 2 x this of the half-width
+CORNER_ROUND = 0.3  # fixed corners: the last 2 x this of the half-width rounds (C1) into the corner
+LIP_SPLIT = 0.65  # the lips' rises (rise()): gentler over the middle 0.65 of the half-width, where the lips are tall
 
 
 def rotation_matrix(axis, degrees: float) -> np.ndarray:
@@ -28,7 +30,14 @@ def opening_heights(lateral_coords, corners_2d, middle_2d):
     return np.interp(lateral_coords, xs, ys), c0, c1
 
 
-def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness=0.0, cavity=None):
+def rise(s, split=0.5):
+    """C1 rise from 0 (slope 0) at s <= 0 to 1 (slope 0) at s >= 1: two parabolas meeting at `split`
+    (0.5: the least largest curvature, 4; further out: curvature 2 / split before it, 2 / (1 - split) after)."""
+    s = np.clip(s, 0.0, 1.0)
+    return np.where(s < split, s * s / split, 1.0 - (1.0 - s) ** 2 / (1.0 - split))
+
+
+def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness=0.0, cavity=None, corner_drop=0.0):
     """Region and weight rule: (indices of jaw vertices, their weights in [0, 1]).
 
     The opening line runs corner - middle - corner in the front plane (lateral, up), flat beyond
@@ -37,9 +46,14 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
     w_rays (the paper's rule): a C2 ramp (smootherstep) of the distance to the two rays running
     outward from the (margin-lowered) corners, over b; the lower lip drops as a V.
     w_round: with t the lateral position (-1 and 1 at the corners) and d the depth below the
-    line, 1 - L(t) (1 - S(d / b)), L(t) = t^2 rounded C1 into 1 at the corners and 1 beyond, S
-    the C2 ramp: the lower lip drops as a parabola (a rounded opening), its middle and the chin
-    below it move whole. b = falloff between the corners, growing (C2) to SIDE_FALLOFF x falloff
+    line, 1 - L(t) (1 - S(d / b)), S the C2 ramp, L(t) = rise(t, LIP_SPLIT) (two parabolas, C1,
+    slope 0 at the middle and at the corners, 1 beyond; with fixed corners, corner_drop 0, t^2
+    rounded C1 into 1 over the last 2 CORNER_ROUND): the lower lip drops as a rounded U, its
+    middle and the chin below it move whole.
+    c = `corner_drop`: w = s + (1 - s) w_rule with s = r c below the line and r c K(t) (1 - S(h / b))
+    at height h above it (K = rise(t): 0 at the upper lip's middle, 1 at and beyond the corners):
+    the corners go down c of the way with the jaw, the upper lip near them follows, the corner
+    is one weight on both lips (no tear) and the lower lip's bend is 1 - c of what it was. b = falloff between the corners, growing (C2) to SIDE_FALLOFF x falloff
     one half-width beyond them (a wide band on the jaw's sides, which shades smoothly).
     Both are 0 at the corners and continuous everywhere except across the opening between them.
     `cavity` (vertex indices of a mouth cavity joined to the lips' inner edges, or None): there
@@ -68,13 +82,21 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
         to_ray0 = np.where(p2[:, 0] < r0[0], np.abs(p2[:, 1] - r0[1]), np.hypot(*(p2 - r0).T))
         to_ray1 = np.where(p2[:, 0] > r1[0], np.abs(p2[:, 1] - r1[1]), np.hypot(*(p2 - r1).T))
         weight += (1.0 - roundness) * smootherstep(np.minimum(to_ray0, to_ray1) / band)
+    depth = heights - margin - p2[:, 1]
     if roundness > 0.0:
-        t0 = 1.0 - 2.0 * CORNER_ROUND
-        L = np.where(t < t0, t * t, np.where(t < 1.0, hermite(t, t0, 1.0, t0 * t0, 2.0 * t0, 1.0, 0.0), 1.0))
-        depth = heights - margin - p2[:, 1]
+        if corner_drop > 0.0:
+            L = rise(t, LIP_SPLIT)
+        else:  # fixed corners (the Waters rig): t^2, rounded C1 into the corner over the last 2 CORNER_ROUND
+            t0 = 1.0 - 2.0 * CORNER_ROUND
+            L = np.where(t < t0, t * t, np.where(t < 1.0, hermite(t, t0, 1.0, t0 * t0, 2.0 * t0, 1.0, 0.0), 1.0))
         weight += roundness * (1.0 - L * (1.0 - smootherstep(depth / band)))
     weight = np.clip(weight, 0.0, 1.0)
-    inside = below
+    # the corners' share rB: continuous across the line beyond and at the corners (no tear)
+    share = roundness * corner_drop * np.where(
+        below, 1.0, rise((t - 1.0) / (2.0 * CORNER_SHARE_RUN) + 1.0, LIP_SPLIT) * (1.0 - smootherstep(-depth / band)))
+    rule = weight
+    weight = share + (1.0 - share) * np.where(below, rule, 0.0)
+    inside = below | (share > 0)
     if cavity is not None and len(cavity):
         cavity = np.asarray(cavity, dtype=np.int64)
         depth = np.clip(0.5 * (c2_forward(corners, forward) - np.asarray(points)[cavity] @ forward), 0.0, None)
@@ -82,9 +104,11 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
         with np.errstate(divide="ignore", invalid="ignore"):
             ramp = np.where(depth > 0, smootherstep(drop / np.where(depth > 0, depth, 1.0) + 0.5), (drop > 0) * 1.0)
         # deep in the cavity the floor moves whole: the corner rule gives way to 1 (C2 in depth)
-        rule = weight[cavity]
-        weight[cavity] = (rule + (1.0 - rule) * smootherstep(depth / CAVITY_DEPTH)) * ramp
-        inside = below.copy()
+        rule = rule[cavity]
+        lip = share[cavity] * (1.0 - smootherstep(depth / CAVITY_DEPTH))  # the lips' share, not the roof
+        floor = (rule + (1.0 - rule) * smootherstep(depth / CAVITY_DEPTH)) * ramp
+        weight[cavity] = lip + (1.0 - lip) * floor
+        inside = inside.copy()
         inside[cavity] = True
     index = np.flatnonzero(inside & (weight > 0))
     return index, weight[index]
@@ -98,11 +122,12 @@ def c2_forward(corners, forward):
 def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fade=1.5):
     """The weights faded out along the skin past the jaw proper (the neck, the back of a whole head).
 
-    The jaw proper is the region's vertices at or above the height of `floor` and at or in front
-    of `back` (either may be None); every other jaw vertex is scaled by S(1 - g / fade), g its
-    shortest path over the mesh edges (`faces`) to the jaw proper, so the chin's motion spreads
-    over `fade` of skin under the chin and down the neck instead of folding there. Vertices
-    whose weight becomes 0 are dropped.
+    Behind `back` a vertex is scaled by S(1 - b / fade), b its depth behind that point (toward
+    the ears and the back of the head). The jaw proper is the region's vertices at or above the
+    height of `floor` (either may be None); every jaw vertex below it is scaled by S(1 - g / fade),
+    g its shortest path over the mesh edges (`faces`) to the jaw proper, so the chin's motion
+    spreads over `fade` of skin under the chin and down the neck instead of folding there.
+    Vertices whose weight becomes 0 are dropped.
     """
     if floor is None and back is None:
         return index, weight
@@ -117,10 +142,11 @@ def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fa
     proper = np.ones(len(index), dtype=bool)
     if floor is not None:
         proper &= p @ up >= np.asarray(floor) @ up
-    if back is not None:
-        proper &= p @ forward >= np.asarray(back) @ forward
+    if back is not None:  # a plane: the graph distance's kinks folded the jaw's sides toward the ears
+        weight = weight * smootherstep(1.0 - np.clip(np.asarray(back) @ forward - p @ forward, 0.0, None) / fade)
     if proper.all():
-        return index, weight
+        keep = weight > 0
+        return index[keep], weight[keep]
     local = np.full(len(points), -1)
     local[index] = np.arange(len(index))
     edges = local[np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])]
@@ -138,7 +164,7 @@ def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fa
     return index[keep], w[keep]
 
 
-NECK_CLEAR = 1.0   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
+NECK_CLEAR = 1.1   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
 NECK_RAMP = 2.0    # ... and rises (C2) to full over this height
 
 
