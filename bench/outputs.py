@@ -155,7 +155,7 @@ def live_run(seconds: float, size: int) -> dict:
         box.write(data)
         steps.append(t)
         j += 1
-        time.sleep(rng.uniform(0.04, 0.08))  # random phases against the frame and servo grids
+        time.sleep(rng.uniform(0.02, 0.05))  # random phases against the frame and servo grids
     time.sleep(0.3)
     stats = session.stats.as_dict()
     session.stop_event.set()

@@ -121,10 +121,11 @@ class Pipeline:
             return self.resolver.resolve(state)
         return dict(state.muscles), float(state.jaw)
 
-    def vertices(self) -> np.ndarray:
-        """The deformed mesh; a state that gives no finite mesh (a value the model refuses) is
-        dropped and counted in bad_states, and the face keeps its last good shape."""
-        activations, jaw = self.activations()
+    def vertices(self, resolved: tuple[dict[str, float], float] | None = None) -> np.ndarray:
+        """The deformed mesh (of `resolved`, activations and jaw taken earlier, else of the current
+        state); a state that gives no finite mesh (a value the model refuses) is dropped and counted
+        in bad_states, and the face keeps its last good shape."""
+        activations, jaw = self.activations() if resolved is None else resolved
         numbers = [float(jaw), *map(float, activations.values())]
         if not all(map(math.isfinite, numbers)):
             return self._keep_last("a muscle activation or the jaw is not a finite number")

@@ -12,6 +12,7 @@ LENGTHS = {0x84: 3, 0x87: 3, 0x89: 3, 0x90: 1, 0xA1: 0, 0xA2: 0, 0x93: 0}  # dat
 NAMES = {0x84: "target", 0x87: "speed", 0x89: "accel", 0x90: "get_position", 0xA1: "get_errors",
          0xA2: "go_home", 0x93: "get_moving", 0x9F: "multi"}
 UPDATE_NS = 10_000_000
+QUERIES = ("get_position", "get_errors", "get_moving")
 
 
 @dataclass
@@ -119,6 +120,7 @@ class MaestroBox(PtyDevice):
         self.servos = [Servo() for _ in range(channels)]
         self.commands: list[Command] = []
         self.history: list[tuple[int, int, int, float]] = []
+        self.error_bits = 0  # what the next Get Errors reports (a test sets it)
         self.lock = threading.Lock()
         self._next_update: int | None = None
         super().__init__("ttyMaestro")
@@ -138,8 +140,9 @@ class MaestroBox(PtyDevice):
                 elif c.name == "get_position":
                     p = int(round(self.servos[c.channel].position))
                     self.reply(bytes((p & 0xFF, p >> 8)))
-                elif c.name == "get_errors":
-                    self.reply(bytes((0, 0)))
+                elif c.name == "get_errors":  # the bits are cleared by reading them, as on a Maestro
+                    bits, self.error_bits = self.error_bits, 0
+                    self.reply(bytes((bits & 0xFF, bits >> 8 & 0xFF)))
 
     def idle(self, t_ns: int) -> None:
         with self.lock:
@@ -157,6 +160,7 @@ class MaestroBox(PtyDevice):
             return [c for c in self.commands if c.name == "target"]
 
     def wire(self) -> bytes:
-        """Every command's bytes as received (to compare command streams)."""
+        """Every command's bytes as received (to compare command streams), less the queries (Get
+        Position, Get Errors: the host polls those on the wall clock)."""
         with self.lock:
-            return b"".join(c.raw for c in self.commands if c.first)
+            return b"".join(c.raw for c in self.commands if c.first and c.name not in QUERIES)

@@ -149,11 +149,11 @@ def test_a_stalled_loop_drops_and_counts_instead_of_growing(tmp_path):
     stalled = threading.Event()
     real_compute = session._compute
 
-    def compute(due, deadline, last):  # the first frame waits until the whole flood has arrived
+    def compute(deadline, last):  # the first frame waits until the whole flood has arrived
         if not stalled.is_set():
             reader.done.wait(60)
             stalled.set()
-        return real_compute(due, deadline, last)
+        return real_compute(deadline, last)
 
     session._compute = compute
     threading.Thread(target=lambda: (reader.done.wait(60), stalled.wait(60), session.stop_event.set()),

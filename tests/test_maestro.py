@@ -275,3 +275,62 @@ def test_get_position_and_errors_from_the_twin():
         moving = t.get_position(0)
         assert 6000 < moving < 7000  # speed-limited by Set Speed from the file
         t.close()
+
+
+def test_controller_missing_at_start_is_retried_like_an_input_device(tmp_path):
+    import pytest
+
+    from fas_control.errors import FasError
+    from fas_control.outputs.actuators import ActuatorBank
+
+    box, twin = SerialBox("text", "idle"), MaestroBox()
+    session = thread = None
+    try:
+        twin.unplug()  # not there when the show starts
+        session, bank, _ = session_for(tmp_path, box, twin, arm=True)  # live: it starts without it
+        assert bank.controllers[0].state == "retrying" and "cannot open" in bank.controllers[0].detail
+        with pytest.raises(FasError, match="cannot open"):  # `actuator jog` and the like: one clear error
+            ActuatorBank(bank.config, face=session.pipeline.face).open()
+        thread, _ = run_in_thread(session)
+        wait_connected(session)
+        perform(box, sweep(10))
+        assert thread.is_alive() and twin.targets() == []
+        twin.replug()
+        time.sleep(1.5)  # retried once a second
+        perform(box, sweep(10))
+        assert bank.controllers[0].state == "connected" and twin.targets()
+        assert len([c for c in twin.commands if c.name == "speed"]) == len(LIMITS)  # the limits on connect
+    finally:
+        if session is not None:
+            session.stop_event.set()
+        if thread is not None:
+            thread.join(20)
+        twin.close()
+        box.close()
+
+
+def test_controller_errors_are_polled_and_named_without_waiting(tmp_path):
+    box, twin = SerialBox("text", "idle"), MaestroBox()
+    try:
+        session, bank, _ = session_for(tmp_path, box, twin, arm=True)
+        thread, _ = run_in_thread(session)
+        wait_connected(session)
+        twin.error_bits = 0b10010  # serial overrun and a protocol error
+        end = time.monotonic() + 5
+        while "controller reports" not in bank.controllers[0].detail and time.monotonic() < end:
+            time.sleep(0.05)
+        detail = bank.controllers[0].detail
+        assert "serial overrun error" in detail and "serial protocol error" in detail, detail
+        assert bank.controllers[0].state == "connected" and thread.is_alive()
+        assert bank.status()["controllers"]["head"]["detail"] == detail
+        polls = [c for c in twin.commands if c.name == "get_errors"]
+        assert len(polls) >= 2
+        end = time.monotonic() + 5  # read once, the bits are cleared: the report goes too
+        while bank.controllers[0].detail and time.monotonic() < end:
+            time.sleep(0.05)
+        assert bank.controllers[0].detail == ""
+    finally:
+        session.stop_event.set()
+        thread.join(20)
+        twin.close()
+        box.close()

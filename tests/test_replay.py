@@ -194,7 +194,7 @@ def test_offline_replay_equals_what_the_live_loop_computed(tmp_path, face_spec):
     pipeline = Pipeline.build(face_spec, mapping_path=mapping, resolution=300)
     computed = []
     original = pipeline.vertices
-    pipeline.vertices = lambda: computed.append(original().copy()) or computed[-1]
+    pipeline.vertices = lambda *a: computed.append(original(*a).copy()) or computed[-1]
     reader = open_device("sim:hid?script=demo&rate=40", alias="box")
     session = LiveSession(pipeline, {"box": reader}, fps=30.0, record_path=tmp_path / "live.jsonl",
                           header={"mapping": str(mapping), "face": face_spec, "resolution": 300}, render=False,

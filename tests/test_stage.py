@@ -184,6 +184,31 @@ def test_editor_saves_the_face_as_an_au_with_a_backup(server, pipeline):
     assert server.handle('{"type": "save", "au": 99}')["type"] == "error"  # not an AU number: nothing written
 
 
+def test_editor_save_during_a_take_is_an_action_record_in_it(server, pipeline, tmp_path):
+    import threading
+
+    from fas_control.live import LiveSession
+    from fas_control.logs import read_take
+
+    web = open_device("web:", alias="stage")
+    session = LiveSession(pipeline, {"stage": web}, fps=60, render=False, record_path=tmp_path / "take.jsonl")
+    server.attach(session)
+    thread = threading.Thread(target=session.run, daemon=True)
+    thread.start()
+    try:
+        time.sleep(0.3)
+        web.move("muscle:zygomatic_major_left", 0.3)
+        time.sleep(0.2)
+        assert server.handle(json.dumps({"type": "save", "au": 12}))["type"] == "saved"
+        time.sleep(0.2)
+    finally:
+        session.stop_event.set()
+        thread.join(20)
+    actions = [r for r in read_take(tmp_path / "take.jsonl").records if r.get("type") == "action"]
+    assert [(a["name"], a["params"]["slot"], a["params"]["source"]) for a in actions] == [("record_au", 12, "stage")]
+    assert actions[0]["params"]["path"] == str(pipeline.library_path)
+
+
 def test_learn_binds_the_next_moved_control(server, pipeline):
     reader = open_device("midi:NoSuchBox", alias="faders")
     assert server.handle(json.dumps({"type": "learn", "target": "AU4"})) == {"type": "learning", "target": "AU4"}

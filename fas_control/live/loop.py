@@ -17,7 +17,7 @@ from fas_control.pipeline import Pipeline, frame_time
 from .stats import LiveStats, status_line
 
 log = logging.getLogger("fas_control.live")
-ACTUATOR_SWITCH_INTERVAL_S = 0.0005
+SWITCH_INTERVAL_S = 0.0005  # a thread woken by input waits at most this long for the GIL (CPython: 5 ms)
 PARK_TIMEOUT_S = 5.0  # at the end of a take, the actuators get this long to ease home
 
 
@@ -59,7 +59,9 @@ class LiveSession:
         self.arm = arm  # arm the actuators at the start (else an action:arm binding does)
         self._early: list[ControlEvent] = []  # applied on arrival (actuators), not yet shown in a frame
         self._driver = None
-        self._servo_next: int | None = None
+        self._servo = None  # the servo thread (live/servo.py), with actuators
+        self._lock = threading.RLock()  # the pipeline, the take log and the actuators: one thread at a time
+        self._frame_wake = threading.Event()  # input to show, the renderer went idle, or stop
         self._lost_since: int | None = None
         self.servo_lateness_ns: list[int] = []  # per servo frame: sent - its grid time (bench/outputs.py)
         self.stats = LiveStats()
@@ -131,45 +133,61 @@ class LiveSession:
         if self._writer is not None:
             self._writer.write_record("action", name=name, params=params)
 
+    @property
+    def lock(self):
+        """Held while the pipeline, the take log or the actuators change (other threads take it too)."""
+        return self._lock
+
+    def record_action(self, name: str, params: dict) -> None:
+        """Log an action done beside the loop (the stage's AU editor saved an AU) in the take, if recording."""
+        with self._lock:
+            if self._writer is not None:
+                self._writer.write_record("action", name=name, params=params)
+
     # --- the loop ------------------------------------------------------------------------------
     def _drain(self, deadline_ns: int) -> list[ControlEvent]:
         """Events that arrived by the deadline, in arrival order; later ones wait for the next frame."""
         return self._buffer.take(deadline_ns)
 
-    def _wait_for_frame(self, deadline: int, last_input_frame_ns: int, period_ns: float, driver,
-                        slot_start: int | None = None) -> int | None:
+    def _wait_for_frame(self, deadline: int, driver, slot_start: int | None = None) -> int | None:
         """Wait for the frame's deadline and return its time (None when stopped).
 
-        Early start: input that arrives while the face is at rest (no input in the last frame
-        period) and the renderer is idle starts the frame at once, so an onset shows after one
-        render, not after up to a frame period more; the deadline grid stays (rate <= fps): an
-        early start never leaves its own slot (after `slot_start`, the previous frame's grid time).
-        With actuators, events are applied as they arrive and the actuators follow at once, and
-        servo frames go out on their own grid while the loop waits.
+        Early start: input that arrives while the renderer is idle starts the frame at once, so it
+        shows after one render, not after up to a frame period more; the deadline grid stays (rate
+        <= fps): an early start never leaves its own slot (after `slot_start`, the previous frame's
+        grid time). With actuators the servo thread applies events as they arrive (live/servo.py).
         """
         while True:
             now = time.monotonic_ns()
-            if self._servo_next is not None and now >= self._servo_next:
-                self._servo_tick(now)
             if now >= deadline:
                 return deadline
             if self.stop_event.is_set():
                 return None
-            if self.actuators and self._buffer:  # all arrived before now < deadline: this frame's events
-                events = self._buffer.take(now)
-                if events:
-                    self._apply_guarded(events)
-                    self._early += events
-                    self._actuate(time.monotonic_ns(), "step")
-            waiting = bool(self._buffer) or bool(self._early)
-            onset = self.early_start and waiting and now - last_input_frame_ns >= period_ns
-            if onset and driver.idle and (slot_start is None or now > slot_start):
+            self._frame_wake.clear()  # cleared before looking: a later wake is never lost
+            waiting = bool(self._early) or (self._servo is None and bool(self._buffer))
+            in_slot = slot_start is None or now > slot_start
+            if self.early_start and waiting and in_slot and driver.idle:
                 return now
-            wait_ns = deadline - now
-            if self._servo_next is not None:
-                wait_ns = min(wait_ns, max(0, self._servo_next - now))
-            wait_s = min(wait_ns / 1e9, 0.001 if onset else 0.05)  # onset: poll for the renderer
-            self._buffer.wait(wait_s)
+            until = deadline if in_slot or not waiting else slot_start + 1
+            self._frame_wake.wait(min(until - now, 50_000_000) / 1e9)
+
+    def _emit(self, event: ControlEvent) -> None:
+        """The readers' callback (any thread): buffer the event and wake whoever applies it (the
+        servo thread waits on the buffer itself)."""
+        self._buffer.put(event)
+        if self._servo is None:
+            self._frame_wake.set()
+
+    def _servo_events(self) -> None:
+        """On the servo thread: apply what arrived and step the actuators at once."""
+        with self._lock:
+            events = self._buffer.take(time.monotonic_ns())
+            if not events:
+                return
+            self._apply_guarded(events)
+            self._early += events
+            self._actuate(time.monotonic_ns(), "step")
+        self._frame_wake.set()
 
     # --- actuators -------------------------------------------------------------------------------
     def _actuate(self, t_ns: int, op: str) -> None:
@@ -180,11 +198,9 @@ class LiveSession:
             self._writer.write_record("actuate", t_ns=t_ns, op=op)
         self._driver.actuate(self.pipeline, t_ns, op)
 
-    def _servo_tick(self, now: int) -> None:
-        """One servo frame on the steady grid; a device lost for too long sends the actuators home."""
-        t = self._servo_next
-        period = int(1e9 / self.servo_hz)
-        self._servo_next = t + period if now - t < period else now + period  # late: never pile up
+    def _servo_tick(self, t: int) -> None:
+        """One servo frame on the steady grid (time t); a device lost for too long sends the actuators home."""
+        now = time.monotonic_ns()
         if self.lost_device_s is not None:
             lost = any(r.status().state in ("lost", "retrying") for r in self.readers.values())
             if not lost:
@@ -194,9 +210,11 @@ class LiveSession:
             elif self._lost_since >= 0 and now - self._lost_since >= self.lost_device_s * 1e9:
                 log.warning("a device was lost for %.1f s: actuators go home and disarm", self.lost_device_s)
                 self._lost_since = -1  # once per loss
-                self._actuate(t, "estop")
+                with self._lock:
+                    self._actuate(t, "estop")
                 return
-        self._actuate(t, "step")
+        with self._lock:
+            self._actuate(t, "step")
         if len(self.servo_lateness_ns) < 100_000:
             self.servo_lateness_ns.append(time.monotonic_ns() - t)
 
@@ -235,26 +253,35 @@ class LiveSession:
             log.error("frame %d: %s (the face keeps its last good state; the take goes on)",
                       self.stats.frames_computed, message)
 
-    def _compute(self, drained: list[ControlEvent], deadline: int, last_frame):
-        """Apply the frame's events and sample its face; an error in the pipeline is counted and
-        reported once per kind, and the face keeps its last good shape (the show goes on)."""
-        try:
-            self._apply(drained)
-            if drained and self.actuators:
-                self._actuate(time.monotonic_ns(), "step")
-            self.pipeline.tick(deadline)
-            frame = self._driver.sample(self.pipeline, self._k, deadline)
-        except Exception as exc:  # noqa: BLE001 - a bad value must never end the take
-            self._pipeline_error(exc)
-            if last_frame is not None:
-                import dataclasses
+    def _compute(self, deadline: int, last_frame):
+        """Apply the frame's events and sample its face: (frame, the events it is the first to show).
 
-                frame = dataclasses.replace(last_frame, k=self._k, t_ns=deadline)
-            else:
-                from fas_control.outputs import Frame
-
-                frame = Frame(self._k, deadline,
-                              vertices=self.pipeline.face.vertices if self._driver.wants_vertices else None)
+        Under the lock: the events, the filters' tick, the sampled state and the frame's log record,
+        so a replay sees the same order; the mesh is deformed outside it (the servo thread goes on).
+        An error in the pipeline is counted and reported once per kind, and the face keeps its last
+        good shape (the show goes on)."""
+        driver = self._driver
+        resolved = None
+        with self._lock:
+            drained = self._drain(deadline)
+            due, self._early = self._early + drained, []
+            try:
+                self._apply(drained)
+                if drained and self.actuators:
+                    self._actuate(time.monotonic_ns(), "step")
+                self.pipeline.tick(deadline)
+                frame = driver.sample(self.pipeline, self._k, deadline, vertices=False)
+                if driver.wants_vertices:
+                    resolved = (frame.activations, frame.jaw) if driver.wants_activations else self.pipeline.activations()
+            except Exception as exc:  # noqa: BLE001 - a bad value must never end the take
+                frame = self._failed_frame(exc, deadline, last_frame)
+            if self._writer is not None:
+                self._writer.write_record("frame", k=self._k, t_ns=deadline)
+        if resolved is not None:
+            try:
+                frame.vertices = self.pipeline.vertices(resolved)
+            except Exception as exc:  # noqa: BLE001
+                frame = self._failed_frame(exc, deadline, last_frame)
         dropped = self._buffer.dropped_total
         if dropped != self._dropped_logged:
             if self._dropped_logged == 0:
@@ -262,16 +289,26 @@ class LiveSession:
                             "and counted", self._buffer.capacity)
             self._dropped_logged = dropped
             if self._writer is not None:
-                self._writer.write_record("input_dropped", t_ns=deadline, devices=dict(self._buffer.dropped))
-        return frame
+                with self._lock:
+                    self._writer.write_record("input_dropped", t_ns=deadline, devices=dict(self._buffer.dropped))
+        return frame, due
+
+    def _failed_frame(self, exc: BaseException, deadline: int, last_frame):
+        self._pipeline_error(exc)
+        if last_frame is not None:
+            import dataclasses
+
+            return dataclasses.replace(last_frame, k=self._k, t_ns=deadline)
+        from fas_control.outputs import Frame
+
+        return Frame(self._k, deadline, vertices=self.pipeline.face.vertices if self._driver.wants_vertices else None)
 
     def run(self, duration_s: float | None = None) -> LiveSummary:
         """Run until stop_event is set (Ctrl-C, SIGTERM, a window closed) or for duration_s seconds."""
         from fas_control.outputs.driver import FrameDriver
 
         switch_interval = sys.getswitchinterval()
-        if self.actuators:  # a busy render thread hands the GIL over within 0.5 ms, not 5: servo commands wait less
-            sys.setswitchinterval(ACTUATOR_SWITCH_INTERVAL_S)
+        sys.setswitchinterval(SWITCH_INTERVAL_S)  # a busy render thread hands the GIL over within 0.5 ms, not 5
         self._t0 = time.monotonic_ns()
         if self.record_path is not None:
             self._start_log(self.record_path)
@@ -283,19 +320,24 @@ class LiveSession:
             sinks.append(Output())  # renders and drops the picture
         driver = self._driver = FrameDriver(self.pipeline.face, sinks + self.actuators, self.size, stats=self.stats,
                                             want_vertices=bool(self.frame_taps), errors=self.output_errors)
+        driver.on_idle(self._frame_wake.set)  # an early start may go once the renderer is free
+        if self.actuators:
+            from .servo import ServoThread
+
+            self._servo = ServoThread(self, self.servo_hz)
         for alias, reader in self.readers.items():
-            reader.start(self._buffer.put)
+            reader.start(self._emit)
         period_ns = 1e9 / self.fps
         t0 = self._t0 = time.monotonic_ns()
         if self._writer is not None:
             self._writer.write_record("start", t_ns=t0, fps=self.fps)
         if self.actuators:
-            self._actuate(t0, "arm" if self.arm else "step")
-            self._servo_next = t0 + int(1e9 / self.servo_hz)
+            with self._lock:
+                self._actuate(t0, "arm" if self.arm else "step")
+            self._servo.start(t0)
         end_ns = None if duration_s is None else t0 + int(duration_s * 1e9)
         next_status = t0 + int(self.status_every * 1e9)
         k = 0
-        last_input_frame = t0 - int(period_ns)  # when a frame last showed new input
         frame = None
         try:
             while not self.stop_event.is_set():
@@ -304,8 +346,7 @@ class LiveSession:
                     break
                 now = time.monotonic_ns()
                 if now < deadline:
-                    start = self._wait_for_frame(deadline, last_input_frame, period_ns, driver,
-                                                 frame_time(t0, k - 1, self.fps) if k else None)
+                    start = self._wait_for_frame(deadline, driver, frame_time(t0, k - 1, self.fps) if k else None)
                     if start is None:
                         break
                     if start < deadline:  # early start: this frame moves ahead within its slot; the
@@ -315,14 +356,8 @@ class LiveSession:
                     self.stats.frames_missed(missed)
                     k += missed
                     deadline = frame_time(t0, k, self.fps)
-                drained = self._drain(deadline)
-                due, self._early = self._early + drained, []
-                if due:
-                    last_input_frame = deadline
                 self._k = k
-                frame = self._compute(drained, deadline, frame)
-                if self._writer is not None:
-                    self._writer.write_record("frame", k=k, t_ns=deadline)
+                frame, due = self._compute(deadline, frame)
                 self.stats.frame_computed()
                 for tap in self.frame_taps:
                     tap(k, deadline, frame.vertices)
@@ -335,8 +370,11 @@ class LiveSession:
                     break
         finally:
             self.stop_event.set()  # the take is stopping (a shutdown watchdog starts its clock)
+            self._frame_wake.set()
             for reader in self.readers.values():
                 reader.stop()
+            if self._servo is not None:
+                self._servo.stop()
             try:
                 self._apply(self._drain(2**63 - 1))  # what arrived before the stop is kept
             except Exception as exc:  # noqa: BLE001 - the log still closes

@@ -15,11 +15,12 @@ import numpy as np
 from fas_control.errors import FasError
 
 from .actuator_config import DMX_SCHEMES, ActuatorFile, load_actuators, output_scheme
-from .base import ACTIVATIONS, VERTICES, Output
+from .base import ACTIVATIONS, VERTICES, ControllerMissing, Output
 from .limiter import Limits, source_to_output, step
 
 log = logging.getLogger("fas_control.actuators")
 RETRY_S = 1.0
+ERROR_POLL_S = 1.0  # a controller that reports errors (Get Errors) is asked this often
 OPS = ("step", "arm", "disarm", "estop")
 
 
@@ -41,9 +42,12 @@ class Controller:
         self._opener = opener
         self.transport = None
         self.state, self.detail, self.failures = "closed", "", 0
-        self._next_try = 0.0
+        self.error_bits = 0  # the controller's last Get Errors reply (Maestro)
+        self._next_try = self._next_poll = 0.0
 
-    def ensure_open(self, strict: bool = False) -> bool:
+    def ensure_open(self, strict: bool = False, retry_missing: bool = False) -> bool:
+        """Connect if due (a retry once every RETRY_S). strict: a failure raises FasError, except,
+        with retry_missing, a controller that is not there yet (ControllerMissing): it is retried."""
         if self.transport is not None:
             return True
         now = time.monotonic()
@@ -53,9 +57,10 @@ class Controller:
         try:
             self.transport = self._opener(self.spec, self.actuators)
             self.state, self.detail = "connected", ""
+            self._next_poll = now + ERROR_POLL_S
             return True
         except Exception as exc:
-            if strict:
+            if strict and not (retry_missing and isinstance(exc, ControllerMissing)):
                 raise FasError(f"actuator output {self.alias} ({self.spec}): {exc}") from exc
             self._lost(exc)
             return False
@@ -65,13 +70,31 @@ class Controller:
             return
         try:
             self.transport.send(self.channels, values[self.indices])
+            if hasattr(self.transport, "poll_errors") and time.monotonic() >= self._next_poll:
+                self._next_poll = time.monotonic() + ERROR_POLL_S
+                self._errors(self.transport.poll_errors())
         except Exception as exc:  # unplugged: the show goes on, the controller is retried
             self._lost(exc)
 
+    def _errors(self, bits: int | None) -> None:
+        """The controller's own error report (Get Errors): named once per new set of bits, kept in detail."""
+        if bits is None or bits == self.error_bits:
+            return
+        self.error_bits = bits
+        if bits:
+            names = getattr(self.transport, "error_names", lambda b: [f"0x{b:04x}"])(bits)
+            self.detail = f"controller reports: {', '.join(names)}"
+            log.warning("actuator output %s (%s): the controller reports %s", self.alias, self.spec, ", ".join(names))
+        elif self.detail.startswith("controller reports"):
+            self.detail = ""
+
     def _lost(self, exc) -> None:
-        if self.state != "lost":
-            log.warning("actuator output %s (%s) lost: %s; retrying every %.0f s", self.alias, self.spec, exc, RETRY_S)
-        self.state, self.detail = "lost", str(exc)
+        state = "retrying" if self.state in ("closed", "retrying") else "lost"  # never connected: retrying
+        if self.state != state:
+            log.warning("actuator output %s (%s) %s: %s; retrying every %.0f s", self.alias, self.spec,
+                        "not connected" if state == "retrying" else "lost", exc, RETRY_S)
+        self.state, self.detail = state, str(exc)
+        self.error_bits = 0
         self.failures += 1
         if self.transport is not None:
             try:
@@ -137,10 +160,12 @@ class ActuatorBank(Output):
         known = face_names(pipeline) if pipeline is not None else None
         return cls(load_actuators(path, known), face=getattr(pipeline, "face", None), **options)
 
-    def open(self) -> "ActuatorBank":
-        """Connect every controller now (a missing one is one clear error) and send the defaults."""
+    def open(self, retry_missing: bool = False) -> "ActuatorBank":
+        """Connect every controller now. A bad spec is one clear error; so is a controller that is not
+        there, unless retry_missing (live, replay, demo): then it is retried once a second, like an
+        input device, and the show starts without it."""
         for c in self.controllers:
-            c.ensure_open(strict=True)
+            c.ensure_open(strict=True, retry_missing=retry_missing)
         return self
 
     # --- the pure part: sources -> targets ---------------------------------------------------
@@ -247,4 +272,4 @@ def open_bank(path, pipeline, overrides=()) -> ActuatorBank:
             raise FasError(f"--actuator-output {item!r}: expected ALIAS=SPEC with ALIAS one of "
                            f"{', '.join(bank_file.outputs)}")
         bank_file.outputs[alias] = spec
-    return ActuatorBank(bank_file, face=pipeline.face).open()
+    return ActuatorBank(bank_file, face=pipeline.face).open(retry_missing=True)

@@ -6,8 +6,14 @@ from typing import Callable
 
 import numpy as np
 
+from fas_control.errors import FasError
+
 # What a sink can ask of a frame: the muscle activations and jaw, the deformed mesh, the rendered picture.
 ACTIVATIONS, VERTICES, IMAGE = "activations", "vertices", "image"
+
+
+class ControllerMissing(FasError):
+    """A controller that is not there (yet): unplugged, not powered, another port. The live loop retries it."""
 
 
 @dataclass

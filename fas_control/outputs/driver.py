@@ -131,6 +131,11 @@ class FrameDriver:
             output_failed(sink, exc, self.errors)
 
     # --- state --------------------------------------------------------------------------------
+    def on_idle(self, callback) -> None:
+        """Call callback() (on the render thread) whenever the renderer finishes with nothing queued."""
+        if self._worker is not None:
+            self._worker.on_idle = callback
+
     @property
     def idle(self) -> bool:
         """The renderer has nothing queued and nothing in progress (True without one)."""

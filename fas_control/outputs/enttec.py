@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from fas_control.errors import FasError
 
+from .base import ControllerMissing
+
 from .dmx import Universe, options
 
 START, END, SEND_DMX = 0x7E, 0xE7, 6
@@ -29,7 +31,7 @@ class Transport:
         try:
             self.port = port or serial.Serial(path, opts["baud"], timeout=0.2, write_timeout=0.5)
         except (serial.SerialException, OSError) as exc:
-            raise FasError(f"dmx:{path}: cannot open: {exc}") from None
+            raise ControllerMissing(f"dmx:{path}: cannot open: {exc}") from None
 
     def send(self, channels, values) -> None:
         self.port.write(dmx_packet(self.universe.update(channels, values)))

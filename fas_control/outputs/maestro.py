@@ -2,7 +2,7 @@
 
 Set Target in quarter-microseconds, Set Speed and Set Acceleration from each actuator's limits at
 connect time, Set Multiple Targets for runs of neighbouring channels (Mini Maestro 12/18/24; `multi=0`
-for a Micro Maestro 6), Get Position and Get Errors. Protocol: Pololu's Maestro user's guide."""
+for a Micro Maestro 6), Get Position and Get Errors (polled once a second while the show runs). Protocol: Pololu's Maestro user's guide."""
 from __future__ import annotations
 
 from urllib.parse import parse_qs
@@ -11,7 +11,12 @@ import numpy as np
 
 from fas_control.errors import FasError
 
+from .base import ControllerMissing
+
 SET_TARGET, SET_SPEED, SET_ACCEL, SET_MULTI, GET_POSITION, GET_ERRORS = 0x84, 0x87, 0x89, 0x9F, 0x90, 0xA1
+ERROR_NAMES = ("serial signal error", "serial overrun error", "serial buffer full", "serial CRC error",
+               "serial protocol error", "serial timeout", "script stack error", "script call stack error",
+               "script program counter error")
 SPEED_UNIT_US_S = 25.0  # 0.25 µs per 10 ms
 ACCEL_UNIT_US_S2 = 312.5  # 0.25 µs per 10 ms per 80 ms
 
@@ -91,12 +96,13 @@ class Transport:
         try:
             self.port = port or serial.Serial(path, self.options["baud"], timeout=0.2, write_timeout=0.5)
         except (serial.SerialException, OSError) as exc:
-            raise FasError(f"maestro:{path}: cannot open: {exc}") from None
+            raise ControllerMissing(f"maestro:{path}: cannot open: {exc}") from None
         setup = bytearray()
         for a in actuators:  # the controller's own limits too: the servo eases even if we stall
             setup += self._cmd(SET_SPEED, bytes((a.channel,)) + low_high(speed_units(a.max_speed)))
             setup += self._cmd(SET_ACCEL, bytes((a.channel,)) + low_high(accel_units(a.max_accel)))
         self.port.write(bytes(setup))
+        self._polled = False  # True once poll_errors has asked (a reply may be on its way)
 
     def _cmd(self, cmd: int, data: bytes) -> bytes:
         return command(cmd, data, self.options["protocol"], self.options["device"])
@@ -108,15 +114,32 @@ class Transport:
     def get_position(self, channel: int) -> int:
         """The servo's current position (quarter-µs) as the controller reports it."""
         self.port.reset_input_buffer()
+        self._polled = False
         self.port.write(self._cmd(GET_POSITION, bytes((channel,))))
         reply = self.port.read(2)
         if len(reply) != 2:
             raise FasError(f"maestro:{self.path}: no reply to Get Position")
         return reply[0] | reply[1] << 8
 
+    def poll_errors(self) -> int | None:
+        """Never waits: the reply to the last poll's Get Errors if it has come (else None), then asks again."""
+        bits = None
+        if self._polled and self.port.in_waiting >= 2:
+            reply = self.port.read(self.port.in_waiting)
+            bits = reply[-2] | reply[-1] << 8
+        self.port.write(self._cmd(GET_ERRORS, b""))
+        self._polled = True
+        return bits
+
+    @staticmethod
+    def error_names(bits: int) -> list[str]:
+        """The Maestro's error bits by name (its user's guide, Get Errors)."""
+        return [name for i, name in enumerate(ERROR_NAMES) if bits >> i & 1] or [f"0x{bits:04x}"]
+
     def get_errors(self) -> int:
         """The controller's error bits (0: none), cleared by reading."""
         self.port.reset_input_buffer()
+        self._polled = False
         self.port.write(self._cmd(GET_ERRORS, b""))
         reply = self.port.read(2)
         if len(reply) != 2:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from fas_control.errors import FasError
 
+from .base import ControllerMissing
+
 from .dmx import options
 
 MAX_CHANNELS = 16
@@ -30,7 +32,7 @@ class Transport:
         try:
             self.port = port or serial.Serial(path, opts["baud"], timeout=0.2, write_timeout=0.5)
         except (serial.SerialException, OSError) as exc:
-            raise FasError(f"pca9685:{path}: cannot open: {exc}") from None
+            raise ControllerMissing(f"pca9685:{path}: cannot open: {exc}") from None
         self.port.write(b"\x00")  # a delimiter first: the sketch resynchronises on it
 
     def send(self, channels, quarter_us) -> None:

@@ -29,6 +29,7 @@ class RenderWorker:
         self._ready = False
         self.error: BaseException | None = None
         self.superseded = 0
+        self.on_idle = None  # called on the render thread when it has finished and nothing is queued
         self.gl_renderer: str | None = None
         self._thread = threading.Thread(target=self._run, name="fas-render", daemon=True)
         self._thread.start()
@@ -101,6 +102,9 @@ class RenderWorker:
                 with self._cond:
                     self._rendering = False
                     self._cond.notify_all()
+                    idle = self._job is None
+                if idle and self.on_idle is not None:
+                    self.on_idle()
         except BaseException as exc:
             with self._cond:
                 self.error = exc

@@ -7,6 +7,7 @@ Messages from the page (JSON): set (a slider), edit/save (the AU editor), learn 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import io
 import json
 import logging
@@ -284,7 +285,11 @@ class StageServer(Output):
         path = self.pipeline.library_path
         activations, jaw = self.pipeline.activations()
         entry = record_au(path, number, activations, jaw, muscle_names=self.pipeline.deformer.muscle_names)
-        self.pipeline.reload_library()
+        session = self.session
+        with session.lock if session is not None and hasattr(session, "lock") else contextlib.nullcontext():
+            self.pipeline.reload_library()
+        if session is not None and hasattr(session, "record_action"):  # a take being recorded says so
+            session.record_action("record_au", {"slot": number, "source": "stage", "path": str(path)})
         self._loop.call_soon_threadsafe(self._broadcast, dumps(library_message(self.pipeline)))
         self.say(f"saved AU {number} ({entry.name}) to {path}; the old file is {path}.bak")
         return {**self._edit(number), "type": "saved", "path": str(path)}

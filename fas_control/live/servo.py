@@ -1,0 +1,70 @@
+"""The servo thread: actuator commands at input events and on their own steady grid, never behind a frame.
+
+It wakes on every input event, applies what arrived (under the session's lock, so the take log keeps
+the order a replay needs) and steps the actuators at once; between events it sends servo frames on
+the bank's grid (default 50 Hz). The frame loop and the render thread never hold it up for longer
+than their short sections under the lock."""
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+
+log = logging.getLogger("fas_control.live")
+OUTPUT_NICE = -10  # the servo thread asks for this nice value; without the right to, it keeps its own
+
+
+def raise_priority(nice: int = OUTPUT_NICE) -> bool:
+    """Give the calling thread a higher CPU priority (a lower nice value) where the system allows it."""
+    if not hasattr(os, "setpriority"):
+        return False
+    try:  # Linux: a thread is a task with its own nice value
+        tid = threading.get_native_id()
+        if os.getpriority(os.PRIO_PROCESS, tid) > nice:
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+        return True
+    except OSError:  # no CAP_SYS_NICE and no RLIMIT_NICE for it: normal priority
+        return False
+
+
+class ServoThread:
+    """Runs `session._servo_events(events)` when input arrives and `session._servo_tick(t)` on the grid."""
+
+    def __init__(self, session, rate_hz: float, priority: bool = True):
+        self.session, self.period_ns = session, int(1e9 / rate_hz)
+        self.priority = priority
+        self.next_tick: int | None = None
+        self.raised = False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="fas-servo", daemon=True)
+        self._failures: set[str] = set()
+
+    def start(self, t0: int) -> None:
+        self.next_tick = t0 + self.period_ns
+        self._thread.start()
+
+    def _run(self) -> None:
+        if self.priority:
+            self.raised = raise_priority()
+        session, buffer = self.session, self.session._buffer
+        while not self._stop.is_set():
+            try:
+                now = time.monotonic_ns()
+                if now >= self.next_tick:
+                    t = self.next_tick
+                    self.next_tick = t + self.period_ns if now - t < self.period_ns else now + self.period_ns
+                    session._servo_tick(t)  # late: the grid moves on, frames never pile up
+                    continue
+                if buffer.wait((self.next_tick - now) / 1e9):
+                    session._servo_events()
+            except Exception as exc:  # noqa: BLE001 - the servos keep their grid whatever one step did
+                message = f"{type(exc).__name__}: {exc}"
+                if message not in self._failures:
+                    self._failures.add(message)
+                    log.error("servo thread: %s (the actuators go on)", message)
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
