@@ -17,7 +17,7 @@ from fas_control.pipeline import Pipeline, frame_time
 from .stats import LiveStats, status_line
 
 log = logging.getLogger("fas_control.live")
-SWITCH_INTERVAL_S = 0.0005  # a thread woken by input waits at most this long for the GIL (CPython: 5 ms)
+SWITCH_INTERVAL_S = 0.0001  # a thread woken by input waits about this long for the GIL (CPython: 5 ms)
 PARK_TIMEOUT_S = 5.0  # at the end of a take, the actuators get this long to ease home
 
 
@@ -308,7 +308,7 @@ class LiveSession:
         from fas_control.outputs.driver import FrameDriver
 
         switch_interval = sys.getswitchinterval()
-        sys.setswitchinterval(SWITCH_INTERVAL_S)  # a busy render thread hands the GIL over within 0.5 ms, not 5
+        sys.setswitchinterval(SWITCH_INTERVAL_S)  # a busy render thread hands the GIL over within 0.1 ms, not 5
         self._t0 = time.monotonic_ns()
         if self.record_path is not None:
             self._start_log(self.record_path)

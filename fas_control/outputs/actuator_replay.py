@@ -60,6 +60,20 @@ def replay_to_actuators(take, pipeline, driver, realtime: bool = True, speed: fl
                         stop=None) -> int:
     """Walk the schedule through the pipeline and the driver (actuators, and frame sinks at frame marks);
     real time paces it on the wall clock. Returns the number of actuator evaluations."""
+    import sys
+
+    from fas_control.live.loop import SWITCH_INTERVAL_S
+
+    switch_interval = sys.getswitchinterval()
+    if realtime:  # a busy render thread hands the GIL over soon: servo commands keep their times
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
+    try:
+        return _replay(take, pipeline, driver, realtime, speed, arm, stop)
+    finally:
+        sys.setswitchinterval(switch_interval)
+
+
+def _replay(take, pipeline, driver, realtime, speed, arm, stop) -> int:
     rate = max((s.rate_hz for s in driver.servo_sinks), default=50.0)
     items = schedule(take, rate, arm)
     wall0 = first = None

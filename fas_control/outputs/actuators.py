@@ -130,7 +130,8 @@ class ActuatorBank(Output):
         self.quantum = np.where(dmx, 1.0, 0.25)
         self.rate_hz = config.rate_hz
         self.landmarks = [(i, a.source) for i, a in enumerate(acts) if a.source.kind == "landmark"]
-        self.needs = frozenset({ACTIVATIONS, VERTICES} if self.landmarks else {ACTIVATIONS})
+        resolved = any(a.source.kind in ("muscle", "jaw") for a in acts)  # AUs, emotions, controls: the state
+        self.needs = frozenset({ACTIVATIONS, VERTICES} if self.landmarks else {ACTIVATIONS} if resolved else ())
         self._landmark_index = {}
         self._rest = None
         if self.landmarks:

@@ -49,6 +49,7 @@ class FrameDriver:
         self.wants_activations = ACTIVATIONS in needs
         servo_needs = frozenset().union(*(_needs(s) for s in self.servo_sinks)) if self.servo_sinks else frozenset()
         self.servo_wants_vertices = VERTICES in servo_needs
+        self.servo_wants_activations = bool(servo_needs & {ACTIVATIONS, VERTICES})
         self._last_vertices = None
         self._worker = None
         if self.wants_image:
@@ -102,7 +103,8 @@ class FrameDriver:
         frame = Frame(-1, t_ns, pipeline.state)
         engine = getattr(pipeline, "engine", None)
         frame.inputs = engine.last_value if engine is not None else None
-        frame.activations, frame.jaw = pipeline.activations()
+        if self.servo_wants_activations:
+            frame.activations, frame.jaw = pipeline.activations()
         if self.servo_wants_vertices:  # a landmark source: the deformed mesh
             frame.vertices = pipeline.deformer.deform(frame.activations, frame.jaw)
         for sink in self.servo_sinks:

@@ -26,23 +26,29 @@ def step(position: np.ndarray, velocity: np.ndarray, target: np.ndarray, dt: flo
     """(position, velocity) after dt seconds of moving toward target under the limits (NaN targets hold)."""
     dt = min(max(float(dt), 0.0), MAX_STEP_S)
     target = np.where(np.isfinite(target), target, position)
-    target = np.clip(target, limits.lo, limits.hi)
+    target = _clip(target, limits.lo, limits.hi)
     if dt < 1e-9:  # no time has passed (events at the same instant): nothing moves
         return position.copy(), velocity.copy()
     gap = target - position
     # the fastest speed toward the target that can still brake to a stop on it, and that lands there this step
     reach = np.minimum(np.abs(gap) / dt, np.sqrt(2.0 * limits.max_accel * np.abs(gap)))
     wanted = np.sign(gap) * np.minimum(reach, limits.max_speed)
-    dv = np.clip(wanted - velocity, -limits.max_accel * dt, limits.max_accel * dt)
-    new_velocity = np.clip(velocity + dv, -limits.max_speed, limits.max_speed)
+    dv_max = limits.max_accel * dt
+    dv = _clip(wanted - velocity, -dv_max, dv_max)
+    new_velocity = _clip(velocity + dv, -limits.max_speed, limits.max_speed)
     moved = new_velocity * dt
     new_position = position + moved
     overshot = np.sign(target - new_position) * np.sign(gap) < 0  # passed the target: stop on it
     new_position = np.where(overshot, target, new_position)
-    new_position = np.clip(new_position, limits.lo, limits.hi)
+    new_position = _clip(new_position, limits.lo, limits.hi)
     arrived = overshot | (new_position == target)
     new_velocity = np.where(arrived, 0.0, new_velocity)  # it stops on its target
     return new_position, new_velocity
+
+
+def _clip(x, lo, hi):
+    """np.clip for a few values: the same numbers, without np.clip's per-call overhead (this runs per input event)."""
+    return np.minimum(np.maximum(x, lo), hi)
 
 
 def source_to_output(value: np.ndarray, in_min, in_max, lo, hi, invert, curves) -> np.ndarray:
