@@ -2,7 +2,9 @@
 face as JPEG frames encoded on the stage's own thread at a rate the machine can afford.
 
 It is an image sink: the render thread hands it each picture (a reference, nothing more); the
-encoder thread takes the newest one at most `max_fps` times a second, and only while a page is open.
+encoder thread takes the newest one at most `max_fps` times a second in all (shared by the open pages:
+a browser on the show's machine draws a frame per page and picture), only while a page is open and
+only when the face changed; a page's state rides with its pictures, so a browser draws one frame for both.
 Messages from the page (JSON): set (a slider), edit/save (the AU editor), learn (bind a control)."""
 from __future__ import annotations
 
@@ -24,7 +26,8 @@ from .snapshot import library_message, snapshot
 
 log = logging.getLogger("fas_control.stage")
 STATUS_HZ = 5.0       # page state updates per second
-MAX_IMAGE_FPS = 10.0   # face pictures per second at most
+MAX_IMAGE_FPS = 10.0   # face pictures per second at most, shared by the open pages (each one's picture costs
+                       # a browser on the show's machine a frame to draw: about 10 ms of CPU without a GPU)
 CLOSE_TIMEOUT_S = 0.5  # closing the server waits this long for pages at most
 MIN_IMAGE_FPS = 2.0    # ... and at least, however busy the machine
 ENCODE_SHARE = 0.25    # the encoder may use at most this share of one core (it waits 3x its encode time)
@@ -61,6 +64,8 @@ class StageServer(Output):
         self.rate = self.max_fps  # pictures per second now (_affordable_fps)
         self._missed = 0
         self._image = None
+        self._last_source = None  # the render thread's last picture (the same object while the face rests)
+        self._status_text, self._status_sent = None, 0.0  # the page state last sent, and when
         self._image_seq = 0
         self._next_encode = 0.0
         self._jpeg: bytes | None = None
@@ -88,8 +93,9 @@ class StageServer(Output):
 
     # --- the image sink (render thread: keep it cheap) ---------------------------------------
     def write(self, k, t_ns, image) -> None:
-        if not self.clients or time.monotonic() < self._next_encode:
-            return
+        if not self.clients or time.monotonic() < self._next_encode or image is self._last_source:
+            return  # nobody looks, too soon, or the same picture again (an unchanged face is not re-rendered)
+        self._last_source = image
         self._image = image.copy()
         self._image_seq += 1
         self._wake.set()
@@ -108,7 +114,8 @@ class StageServer(Output):
             buf = io.BytesIO()
             Image.fromarray(image).save(buf, format="JPEG", quality=self.quality)
             took = time.monotonic() - start
-            self._next_encode = start + max(1.0 / self._affordable_fps(), took / ENCODE_SHARE)
+            pages = max(1, len(self.clients))  # the rate is shared: a browser on this machine draws each page
+            self._next_encode = start + max(pages / self._affordable_fps(), took / ENCODE_SHARE)
             self._jpeg = buf.getvalue()
             try:
                 self._loop.call_soon_threadsafe(self._broadcast, self._jpeg)
@@ -133,9 +140,21 @@ class StageServer(Output):
         import websockets
 
         if self.clients:
+            if isinstance(message, bytes) and time.monotonic() - self._status_sent >= 0.5 / STATUS_HZ:
+                self._send_status()  # the state rides with the picture: the page draws both in one frame
             websockets.broadcast(self.clients, message)  # a slow page is skipped, never waited for
             if isinstance(message, bytes):
                 self.images_sent += 1
+
+    def _send_status(self) -> None:
+        import websockets
+
+        text = self._state_text()
+        now = time.monotonic()
+        if text != self._status_text or now - self._status_sent >= 1.0:  # a resting stage: once a second
+            websockets.broadcast(self.clients, text)
+            self._status_text = text
+        self._status_sent = now
 
     # --- the state ----------------------------------------------------------------------------
     def state(self) -> dict:
@@ -183,10 +202,11 @@ class StageServer(Output):
             log.warning("stage: a page's connection did not close in %.1f s; left behind", CLOSE_TIMEOUT_S)
 
     async def _tick(self) -> None:
+        """The state STATUS_HZ times a second: with the pictures while they flow, else on its own."""
         while True:
-            await asyncio.sleep(1.0 / STATUS_HZ)
-            if self.clients:
-                self._broadcast(self._state_text())
+            await asyncio.sleep(0.5 / STATUS_HZ)
+            if self.clients and time.monotonic() - self._status_sent >= 1.5 / STATUS_HZ:
+                self._send_status()
 
     def _authorised(self, path: str) -> bool:
         if not self.token:

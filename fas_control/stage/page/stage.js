@@ -12,7 +12,7 @@ function connect() {
   ws.onmessage = (m) => {
     if (typeof m.data !== "string") return showFace(m.data);
     const msg = JSON.parse(m.data);
-    if (msg.type === "status") { msg.library = library.aus; last = msg; render(msg); }
+    if (msg.type === "status") { msg.library = library.aus; last = msg; later(msg); }
     else if (msg.type === "library") { library = msg; $("edit-au").innerHTML = ""; }
     else if (msg.type === "au" || msg.type === "saved") openEditor(msg);
     else if (msg.type === "error") say(msg.message);
@@ -21,26 +21,46 @@ function connect() {
 }
 function send(obj) { if (ws && ws.readyState === 1) ws.send(JSON.stringify(obj)); }
 function say(text) { const d = document.createElement("div"); d.textContent = text; $("messages").prepend(d); }
+// The state that comes just before a picture is drawn with it: one browser frame for both, not two
+// (the browser may share the show's machine; every frame it draws costs the show CPU).
+let pending = null, pendingTimer = null;
+function later(msg) {
+  pending = msg;
+  if (!pendingTimer) pendingTimer = setTimeout(flush, 80);
+}
+function flush() {
+  clearTimeout(pendingTimer); pendingTimer = null;
+  if (pending) { const msg = pending; pending = null; render(msg); }
+}
 function showFace(blob) {
-  const url = URL.createObjectURL(blob);
-  $("face").src = url;
-  if (faceUrl) URL.revokeObjectURL(faceUrl);
-  faceUrl = url;
+  const url = URL.createObjectURL(blob), next = new Image();
+  next.src = url;
+  next.decode().catch(() => null).then(() => {
+    $("face").src = url;  // already decoded: it shows in the same frame as the state
+    flush();
+    if (faceUrl) URL.revokeObjectURL(faceUrl);
+    faceUrl = url;
+  });
 }
 function bar() {
   return `<div class="bar"><div class="fill"></div><div class="in" hidden></div>` +
     `<div class="ghost" title="fader not picked up yet" hidden></div></div>`;
 }
 function html(id, text) { const el = $(id); if (el._html !== text) { el._html = text; el.innerHTML = text; } }
-function light(id, on, text) { $(id).classList.toggle("on", !!on); $(id).textContent = text; }
+function light(id, on, text) {
+  const el = $(id);
+  if (el.classList.contains("on") !== !!on) el.classList.toggle("on", !!on);
+  if (el.textContent !== text) el.textContent = text;
+}
+function text(id, value) { const el = $(id); if (el.textContent !== value) el.textContent = value; }
 
 function render(s) {
   const st = s.stats || {};
-  $("stats").textContent = `${fmt(st.fps)} fps | latency p50 ${fmt(st.latency_p50_ms)} ms p99 ${fmt(st.latency_p99_ms)} ms | ` +
-    `dropped ${(st.frames_skipped || 0) + (st.frames_superseded || 0)} | ${s.pages} page(s)`;
+  text("stats", `${fmt(st.fps)} fps | latency p50 ${fmt(st.latency_p50_ms)} ms p99 ${fmt(st.latency_p99_ms)} ms | ` +
+    `dropped ${(st.frames_skipped || 0) + (st.frames_superseded || 0)} | ${s.pages} page(s)`);
   light("rec", s.rec, s.rec ? "● REC" : "REC");
-  $("recbtn").classList.toggle("on", !!s.rec);
-  $("take").textContent = s.take ? `take: ${s.take}` : "not recorded yet";
+  if ($("recbtn").classList.contains("on") !== !!s.rec) $("recbtn").classList.toggle("on", !!s.rec);
+  text("take", s.take ? `take: ${s.take}` : "not recorded yet");
   light("layers", s.layers.length, "layer: " + (s.layers.join(", ") || "none"));
   const emo = Object.entries(s.emotions).filter(([, v]) => v > 0.001).map(([k, v]) => `${k} ${fmt(v)}`);
   light("emotion", emo.length, "emotion: " + (emo.join(", ") || "none"));
@@ -63,7 +83,7 @@ function render(s) {
     auList.map(([, v]) => [v, null, null, v]));
   rows("musclemeters", muscles.map(([k]) => k), () => muscles.map(([k]) => meter(k)).join(""),
     muscles.map(([k, v]) => [v / (k === "jaw" ? 4 : 2), null, null, v]));
-  $("learnhint").textContent = s.learning ? `learning ${s.learning}: move a control` : "";
+  text("learnhint", s.learning ? `learning ${s.learning}: move a control` : "");
   renderSliders(s);
   const sel = $("edit-au");
   const aus = Object.keys(s.library);
@@ -73,17 +93,25 @@ function meter(name) {
   return `<div class="meter"><span class="name">${esc(name)}</span>${bar()}<span class="num"></span></div>`;
 }
 // A list of bars: built once per set of names, then only their widths and numbers change (cheap for the browser).
+// Only what changed is written: an unchanged bar costs the browser no style, layout or paint work.
 function rows(id, names, build, values) {
   const box = $(id), key = names.join("\n");
-  if (box._key !== key) { box._key = key; box.innerHTML = build(); box._rows = [...box.children]; }
-  const pct = (x) => (Math.max(0, Math.min(1, x || 0)) * 100) + "%";
+  if (box._key !== key) {
+    box._key = key; box.innerHTML = build();
+    box._rows = [...box.children].map((row) => ({fill: row.querySelector(".fill"), tick: row.querySelector(".in"),
+      ghost: row.querySelector(".ghost"), num: row.querySelector(".num"), last: []}));
+  }
+  const pct = (x) => (Math.round(Math.max(0, Math.min(1, x || 0)) * 1000) / 10) + "%";
   values.forEach(([level, input, ghost, number], i) => {
-    const row = box._rows[i]; if (!row) return;
-    row.querySelector(".fill").style.width = pct(level);
-    const tick = row.querySelector(".in"), dia = row.querySelector(".ghost");
-    tick.hidden = input === null || input === undefined; if (!tick.hidden) tick.style.left = pct(input);
-    dia.hidden = ghost === null || ghost === undefined; if (!dia.hidden) dia.style.left = pct(ghost);
-    const text = fmt(number), num = row.querySelector(".num"); if (num.textContent !== text) num.textContent = text;
+    const row = box._rows[i]; if (!row || !row.fill) return;
+    const now = [pct(level), input === null || input === undefined ? null : pct(input),
+      ghost === null || ghost === undefined ? null : pct(ghost), fmt(number)];
+    const was = row.last;
+    if (now[0] !== was[0]) row.fill.style.width = now[0];
+    if (now[1] !== was[1]) { row.tick.hidden = now[1] === null; if (now[1] !== null) row.tick.style.left = now[1]; }
+    if (now[2] !== was[2]) { row.ghost.hidden = now[2] === null; if (now[2] !== null) row.ghost.style.left = now[2]; }
+    if (now[3] !== was[3]) row.num.textContent = now[3];
+    row.last = now;
   });
 }
 
@@ -119,10 +147,12 @@ function updateRows(box, s) {
   const byId = Object.fromEntries(stageSliders(s).map((b) => [b.id, b]));
   box.querySelectorAll(".slider").forEach((row) => {
     const b = byId[row.dataset.id]; if (!b) return;
-    row.querySelector(".num").textContent = fmt(b.output);
-    row.classList.toggle("learning", s.learning === b.target);
+    const num = row.querySelector(".num"), text = fmt(b.output);
+    if (num.textContent !== text) num.textContent = text;
+    if (row.classList.contains("learning") !== (s.learning === b.target)) row.classList.toggle("learning");
     const input = row.querySelector("input");
-    if (dragging !== b.id && b.input !== null && document.activeElement !== input) input.value = b.input;
+    if (dragging !== b.id && b.input !== null && document.activeElement !== input && Number(input.value) !== b.input)
+      input.value = b.input;
   });
 }
 
