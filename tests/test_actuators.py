@@ -253,3 +253,63 @@ def test_a_take_without_actuator_records_replays_on_the_steady_grid_the_same_eve
         streams.append(sent.frames)
     assert streams[0] == streams[1]
     assert max(v for _, (v,) in streams[0]) > 4800  # the jaw followed AU26
+
+
+def test_actuators_follow_input_while_the_frame_loop_is_stuck_in_a_frame(tmp_path):
+    """The servo thread applies input and sends at once: a frame that takes long never holds servo commands."""
+    import threading
+    import time
+
+    from fas_control.devices.base import DeviceStatus
+    from fas_control.events import ControlEvent
+    from fas_control.live import LiveSession
+    from fas_control.pipeline import Pipeline
+
+    (tmp_path / "m.toml").write_text('[devices]\nbox = "sim:serial?protocol=text&script=idle"\n'
+                                     '[[binding]]\ncontrol = "box.pot0"\ntarget = "AU12"\n')
+    pipeline = Pipeline.build("default", mapping_path=tmp_path / "m.toml", resolution=300)
+    text = GOOD.replace('source = "jaw"\nin_max = 4.0', 'source = "AU12"').replace("max_speed = 500", "max_speed = 100000")
+    sent = Sent()
+    bank = ActuatorBank(load_actuators(write(tmp_path, text)), opener=sent).open()
+
+    class Reader:
+        alias, spec = "box", "test:"
+
+        def start(self, emit):
+            self.emit = emit
+
+        def stop(self):
+            pass
+
+        def status(self):
+            return DeviceStatus(self.alias, self.spec, "connected", 0)
+
+    reader = Reader()
+    session = LiveSession(pipeline, {"box": reader}, fps=60, render=False, actuators=[bank], arm=True)
+    stuck, release = threading.Event(), threading.Event()
+    real_compute = session._compute
+
+    def compute(deadline, last):  # the fourth frame takes as long as the test wants
+        if session.stats.frames_computed >= 3 and not release.is_set():
+            stuck.set()
+            release.wait(30)
+        return real_compute(deadline, last)
+
+    session._compute = compute
+    thread = threading.Thread(target=session.run, daemon=True)
+    thread.start()
+    try:
+        assert stuck.wait(20)
+        frames = session.stats.frames_computed
+        before = sent.frames[-1][1][0]  # armed, AU12 at 0: on its way down to min_us (1000 µs)
+        assert before <= 4800
+        reader.emit(ControlEvent(time.monotonic_ns(), "box", "pot0", 1023, 1.0))
+        end = time.monotonic() + 10
+        while sent.frames[-1][1][0] <= before and time.monotonic() < end:
+            time.sleep(0.005)
+        assert sent.frames[-1][1][0] > before  # on its way up to the smile (2000 µs) ...
+        assert session.stats.frames_computed == frames  # ... while the frame loop is still in its frame
+    finally:
+        release.set()
+        session.stop_event.set()
+        thread.join(20)
