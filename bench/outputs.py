@@ -44,8 +44,21 @@ max_accel = 1000000000
 """
 
 
+def _raised_priority() -> None:
+    """In the twin's process: a real controller has its own CPU, so the twin should not wait for ours
+    (nice -10 where allowed, else as it is)."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, 0, TWIN_NICE)
+    except OSError:
+        pass
+
+
+TWIN_NICE = -10
+
+
 class ChildTwin:
-    """The Maestro twin in its own process (a real controller is another machine: it must not share our GIL)."""
+    """The Maestro twin in its own process (a real controller is another machine: it must not share our GIL),
+    at a raised priority where allowed, so its read time is when our bytes left, not when it got a core."""
 
     CODE = ("import sys, json; sys.path.insert(0, sys.argv[1]); from sim.maestro_box import MaestroBox\n"
             "t = MaestroBox(); print(t.path, flush=True); sys.stdin.readline()\n"
@@ -55,8 +68,10 @@ class ChildTwin:
         import subprocess
 
         self.proc = subprocess.Popen([sys.executable, "-c", self.CODE, str(Path(__file__).resolve().parent.parent)],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                     preexec_fn=_raised_priority)
         self.path = self.proc.stdout.readline().strip()
+        self.nice = os.getpriority(os.PRIO_PROCESS, self.proc.pid)
 
     def finish(self) -> list[tuple[int, int, int]]:
         import json
@@ -175,7 +190,8 @@ def live_run(seconds: float, size: int) -> dict:
             lat.append(moved - t)
     late = np.array(session.servo_lateness_ns[lateness_from:])
     return {"lat": np.array(lat), "steps": len(steps), "late": late, "fps": stats["fps"],
-            "frames_rendered": stats["frames_rendered"]}
+            "frames_rendered": stats["frames_rendered"], "twin_nice": twin.nice,
+            "servo_raised": session._servo is not None and session._servo.raised}
 
 
 def main(argv=None) -> int:
@@ -203,7 +219,8 @@ def main(argv=None) -> int:
     ]
     print(f"\nlive loop at 60 fps rendering {args.size}x{args.size} ({live['fps']:.1f} fps, "
           f"{live['frames_rendered']} frames), {live['steps']} steps, {len(lat)} measured; "
-          f"{len(late)} servo frames. Baseline: bare pyserial write into the same twin.")
+          f"{len(late)} servo frames. Baseline: bare pyserial write into the same twin (twin at nice "
+          f"{live['twin_nice']}, servo thread raised: {live['servo_raised']}).")
     print(f"{'figure':52s} {'measured':>9s} {'baseline':>9s} {'ratio':>7s} {'target':>8s} {'met':>4s}")
     for name, m, b, target, met in rows:
         ratio = m / b if b and np.isfinite(b) and np.isfinite(m) else float("nan")

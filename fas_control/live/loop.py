@@ -2,6 +2,7 @@
 actuators), the take log."""
 from __future__ import annotations
 
+import gc
 import logging
 import sys
 import threading
@@ -326,7 +327,9 @@ class LiveSession:
             from .servo import ServoThread
 
             self._servo = ServoThread(self, self.servo_hz)
-        for alias, reader in self.readers.items():
+        gc.collect()
+        gc.freeze()  # what exists now (face, renderer, pipeline) is never scanned again: a full collection
+        for alias, reader in self.readers.items():  # in the take takes well under a millisecond, not 50-150 ms
             reader.start(self._emit)
         period_ns = 1e9 / self.fps
         t0 = self._t0 = time.monotonic_ns()
@@ -396,6 +399,7 @@ class LiveSession:
                     if self.status_stream is not None:
                         self._print_status(final=True)
                     sys.setswitchinterval(switch_interval)
+                    gc.unfreeze()
         return LiveSummary((time.monotonic_ns() - t0) / 1e9, {**self.stats.as_dict(), **self.faults()},
                            [r.status() for r in self.readers.values()], self._logs)
 
