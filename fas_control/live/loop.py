@@ -173,14 +173,17 @@ class LiveSession:
             self._frame_wake.wait(min(until - now, 50_000_000) / 1e9)
 
     def _emit(self, event: ControlEvent) -> None:
-        """The readers' callback (any thread): buffer the event and wake whoever applies it (the
-        servo thread waits on the buffer itself)."""
+        """The readers' callback (any thread): buffer the event and wake whoever applies it."""
         self._buffer.put(event)
-        if self._servo is None:
+        if self._servo is not None:
+            self._servo.wake()
+        else:
             self._frame_wake.set()
 
     def _servo_events(self) -> None:
         """On the servo thread: apply what arrived and step the actuators at once."""
+        if not self._buffer:
+            return
         with self._lock:
             events = self._buffer.take(time.monotonic_ns())
             if not events:

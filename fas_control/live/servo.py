@@ -29,7 +29,7 @@ def raise_priority(nice: int = OUTPUT_NICE) -> bool:
 
 
 class ServoThread:
-    """Runs `session._servo_events(events)` when input arrives and `session._servo_tick(t)` on the grid."""
+    """Runs `session._servo_events()` when input arrives (`wake`) and `session._servo_tick(t)` on the grid."""
 
     def __init__(self, session, rate_hz: float, priority: bool = True):
         self.session, self.period_ns = session, int(1e9 / rate_hz)
@@ -37,6 +37,7 @@ class ServoThread:
         self.next_tick: int | None = None
         self.raised = False
         self._stop = threading.Event()
+        self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name="fas-servo", daemon=True)
         self._failures: set[str] = set()
 
@@ -44,10 +45,14 @@ class ServoThread:
         self.next_tick = t0 + self.period_ns
         self._thread.start()
 
+    def wake(self) -> None:
+        """An input event arrived (any thread)."""
+        self._wake.set()
+
     def _run(self) -> None:
         if self.priority:
             self.raised = raise_priority()
-        session, buffer = self.session, self.session._buffer
+        session = self.session
         while not self._stop.is_set():
             try:
                 now = time.monotonic_ns()
@@ -56,8 +61,9 @@ class ServoThread:
                     self.next_tick = t + self.period_ns if now - t < self.period_ns else now + self.period_ns
                     session._servo_tick(t)  # late: the grid moves on, frames never pile up
                     continue
-                if buffer.wait((self.next_tick - now) / 1e9):
-                    session._servo_events()
+                self._wake.clear()  # cleared before taking: an event that comes meanwhile wakes the wait at once
+                session._servo_events()
+                self._wake.wait((self.next_tick - now) / 1e9)
             except Exception as exc:  # noqa: BLE001 - the servos keep their grid whatever one step did
                 message = f"{type(exc).__name__}: {exc}"
                 if message not in self._failures:
@@ -66,5 +72,6 @@ class ServoThread:
 
     def stop(self, timeout: float = 5.0) -> None:
         self._stop.set()
+        self._wake.set()
         if self._thread.is_alive() and self._thread is not threading.current_thread():
             self._thread.join(timeout)
