@@ -61,6 +61,7 @@ class LiveSession:
         self._early: list[ControlEvent] = []  # applied on arrival (actuators), not yet shown in a frame
         self._driver = None
         self._servo = None  # the servo thread (live/servo.py), with actuators
+        self._raised: set[int] = set()  # reader threads given the servo thread's priority
         self._lock = threading.RLock()  # the pipeline, the take log and the actuators: one thread at a time
         self._frame_wake = threading.Event()  # input to show, the renderer went idle, or stop
         self._lost_since: int | None = None
@@ -173,12 +174,20 @@ class LiveSession:
             self._frame_wake.wait(min(until - now, 50_000_000) / 1e9)
 
     def _emit(self, event: ControlEvent) -> None:
-        """The readers' callback (any thread): buffer the event and wake whoever applies it."""
+        """The readers' callback (any thread): buffer the event and wake whoever applies it. With
+        actuators, a reader's thread gets the servo thread's raised priority at its first event
+        (input to servo command is one path: a reader left waiting for a core holds it all up)."""
         self._buffer.put(event)
-        if self._servo is not None:
-            self._servo.wake()
-        else:
+        if self._servo is None:
             self._frame_wake.set()
+            return
+        self._servo.wake()
+        if self._servo.priority and threading.get_ident() not in self._raised \
+                and threading.current_thread() is not threading.main_thread():  # a reader's own thread
+            from .servo import raise_priority
+
+            self._raised.add(threading.get_ident())
+            raise_priority()
 
     def _servo_events(self) -> None:
         """On the servo thread: apply what arrived and step the actuators at once."""
