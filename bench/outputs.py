@@ -191,7 +191,7 @@ def live_run(seconds: float, size: int) -> dict:
     late = np.array(session.servo_lateness_ns[lateness_from:])
     return {"lat": np.array(lat), "steps": len(steps), "late": late, "fps": stats["fps"],
             "frames_rendered": stats["frames_rendered"], "twin_nice": twin.nice,
-            "servo_raised": session._servo is not None and session._servo.raised}
+            "servo_raised": bool(getattr(getattr(session, "_servo", None), "raised", False))}
 
 
 def main(argv=None) -> int:
