@@ -60,17 +60,22 @@ def replay_to_actuators(take, pipeline, driver, realtime: bool = True, speed: fl
                         stop=None) -> int:
     """Walk the schedule through the pipeline and the driver (actuators, and frame sinks at frame marks);
     real time paces it on the wall clock. Returns the number of actuator evaluations."""
+    import gc
     import sys
 
     from fas_control.live.loop import SWITCH_INTERVAL_S
 
     switch_interval = sys.getswitchinterval()
-    if realtime:  # a busy render thread hands the GIL over soon: servo commands keep their times
+    if realtime:  # a busy render thread hands the GIL over soon, and no full collection stalls a command
         sys.setswitchinterval(SWITCH_INTERVAL_S)
+        gc.collect()
+        gc.freeze()
     try:
         return _replay(take, pipeline, driver, realtime, speed, arm, stop)
     finally:
-        sys.setswitchinterval(switch_interval)
+        if realtime:
+            sys.setswitchinterval(switch_interval)
+            gc.unfreeze()
 
 
 def _replay(take, pipeline, driver, realtime, speed, arm, stop) -> int:
