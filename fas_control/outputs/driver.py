@@ -49,6 +49,7 @@ class FrameDriver:
         self.wants_activations = ACTIVATIONS in needs
         servo_needs = frozenset().union(*(_needs(s) for s in self.servo_sinks)) if self.servo_sinks else frozenset()
         self.servo_wants_vertices = VERTICES in servo_needs
+        self.servo_wants_activations = bool(servo_needs & {ACTIVATIONS, VERTICES})
         self._last_vertices = None
         self._worker = None
         if self.wants_image:
@@ -102,7 +103,8 @@ class FrameDriver:
         frame = Frame(-1, t_ns, pipeline.state)
         engine = getattr(pipeline, "engine", None)
         frame.inputs = engine.last_value if engine is not None else None
-        frame.activations, frame.jaw = pipeline.activations()
+        if self.servo_wants_activations:
+            frame.activations, frame.jaw = pipeline.activations()
         if self.servo_wants_vertices:  # a landmark source: the deformed mesh
             frame.vertices = pipeline.deformer.deform(frame.activations, frame.jaw)
         for sink in self.servo_sinks:
@@ -131,6 +133,11 @@ class FrameDriver:
             output_failed(sink, exc, self.errors)
 
     # --- state --------------------------------------------------------------------------------
+    def on_idle(self, callback) -> None:
+        """Call callback() (on the render thread) whenever the renderer finishes with nothing queued."""
+        if self._worker is not None:
+            self._worker.on_idle = callback
+
     @property
     def idle(self) -> bool:
         """The renderer has nothing queued and nothing in progress (True without one)."""
