@@ -29,6 +29,7 @@ EYE_TILT = 0.05  # the outer corner sits this much above the row, the inner one 
 EYE_BAND = 1.0  # rows within this distance of the seam follow the lid curves
 EYEBALL_RADIUS = 1.15
 LID_GAP = 0.05  # the lids lie this far outside the eyeball sphere
+INNER_TAPER, INNER_TAPER_LOWER, INNER_TAPER_WIDTH = 0.7, 0.7, 0.8  # upper, lower amount; over this much t
 IRIS_CENTRE_V = 2.47  # the iris (radius 0.2 x the eye width) centre: the upper lid crosses its top
 
 # Mouth opening: a slit between the corners, lips nearly touching at rest.
@@ -71,6 +72,12 @@ def _eye_t(au):
     return (au - EYE_CENTER_U) / (0.5 * (EYE_OUTER_U - EYE_INNER_U))
 
 
+def _inner_taper(t, amount):
+    """1 over the outer eye, narrowing the opening toward the inner corner by `amount` (a tapered
+    canthus): the margins leave the corner at a gentler slope, so a closing lid bends less there."""
+    return 1.0 - amount * (1.0 - smoothstep((t + 1.0) / INNER_TAPER_WIDTH))
+
+
 def eye_tilt(au):
     """Vertical offset of the eye's seam line: outer corner up, fading to 0 beyond the corners."""
     t = _eye_t(au)
@@ -80,13 +87,13 @@ def eye_tilt(au):
 def eye_upper_offset(au):
     """Height of the upper lid edge above the seam line (0 at and beyond the corners)."""
     t = _eye_t(au)
-    return np.where(np.abs(t) < 1.0, EYE_UPPER_HEIGHT * (1.0 - t * t) * (1.0 - 0.22 * t), 0.0)
+    return np.where(np.abs(t) < 1.0, EYE_UPPER_HEIGHT * (1.0 - t * t) * (1.0 - 0.22 * t) * _inner_taper(t, INNER_TAPER), 0.0)
 
 
 def eye_lower_offset(au):
     """Depth of the lower lid edge below the seam line (0 at and beyond the corners)."""
     t = _eye_t(au)
-    return np.where(np.abs(t) < 1.0, EYE_LOWER_HEIGHT * (1.0 - t * t) * (1.0 + 0.25 * t), 0.0)
+    return np.where(np.abs(t) < 1.0, EYE_LOWER_HEIGHT * (1.0 - t * t) * (1.0 + 0.25 * t) * _inner_taper(t, INNER_TAPER_LOWER), 0.0)
 
 
 def upper_lip_border(u):
