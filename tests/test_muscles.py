@@ -78,11 +78,14 @@ def test_mouth_sphincter_values(variant):
 
 def test_eye_sphincter_values_smooth():
     got = disp("sphincter_eye", [[1, 1, 0], [0, 3, 0]], a=0.4, variant="smooth")
-    # (1,1): rho = 0.56, inside the taper's plateau; D = 0.25 and |y|/2 = 0.5 lie within 3:1, so the
-    # soft minimum is min - (1/4) h^2 k (p + q) with k = 0.5, h = (0.375 - 0.25) / 0.375.
+    # (1,1): rho = sqrt(5) / 4, on the C2 taper: t = (1 - rho) / 0.8, w = 6t^5 - 15t^4 + 10t^3;
+    # D = 0.25 and |y|/2 = 0.5 lie within 3:1, so the soft minimum is min - (1/4) h^2 k (p + q)
+    # with k = 0.5, h = (0.375 - 0.25) / 0.375.
+    t = (1.0 - np.sqrt(5.0) / 4.0) / 0.8
+    w = 6 * t ** 5 - 15 * t ** 4 + 10 * t ** 3
     h = (0.375 - 0.25) / 0.375
     step = 0.25 - 0.25 * h * h * 0.375
-    np.testing.assert_allclose(got[0], [0, -0.4 * step, 0.4 * 0.75 / 30], atol=1e-12)
+    np.testing.assert_allclose(got[0], [0, -0.4 * step * w, 0.4 * 0.75 / 30 * w], atol=1e-12)
     np.testing.assert_array_equal(got[1], 0.0)
     far = disp("sphincter_eye", [[0.5, 0.3, 0]], a=1.0, variant="smooth")  # D = 0.2275 vs 0.15: not 3:1
     assert far[0, 1] < 0 and far[0, 1] > -0.15

@@ -21,7 +21,7 @@ LINEAR_ZONE_BLEND = 0.4    # of the normalised cone coordinate t = (cos mu - cos
 LINEAR_END_BLEND = 0.2     # of the fall-off span (fe - fs), each side of fe
 MOUTH_EDGE_BLEND = 0.5     # of f = 1 - rho: the bulge rises over 1 >= rho >= 0.5
 MOUTH_EDGE_SOFT = 0.15     # of f: the in-plane pull's C1 corner at the ellipse, each side
-EYE_EDGE_BLEND = 0.4       # of 1 - rho
+EYE_EDGE_BLEND = 0.8       # of 1 - rho
 EYE_SOFT_MIN = 0.5         # the step's soft minimum blends where unit D and |y|/2 are within 3:1
 DEPTH_REACH = 1.0          # planar muscles act within this x their size in front of / behind their plane
 SHEET_END_BLEND = 0.15     # of lambda, each side of the attachment (0) and the zone end (delta)
