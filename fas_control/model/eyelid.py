@@ -24,12 +24,12 @@ from ..errors import FasError
 from .muscles import smootherstep
 
 DIRECTIONS = ("close", "raise")
-BLUR = 1.0            # lateral blur half-width per unit height above the margin
+BLUR = 1.15           # lateral blur half-width per unit height above the margin
 QUADRATURE = 15       # samples of the lateral blur
 FADE_SLOPE = 1.875    # max |d/dt| of 1 - smootherstep(t)
 RAISE_SAFETY = 0.6    # the raise turn stays below this fraction of the fold limit
 DENSE_LIMIT = 200_000  # weights with at most this many entries are kept dense
-CORNER_MIRROR = 0.25  # past each corner the mirrored lid turn fades out over this x the eye's width
+CORNER_MIRROR = 0.15  # past each corner the mirrored lid turn fades out over this x the eye's width
 CORNER_RAMP = 0.4     # ... and rises from the seam's height over this x the angular reach
 RADIAL_START, RADIAL_END = 0.6, 1.5  # the turn fades out this far off the lid sphere (of its radius)
 
