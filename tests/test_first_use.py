@@ -38,6 +38,18 @@ def test_unused_path_numbers_past_plain_and_compressed_takes(tmp_path):
     assert path == tmp_path / "t-3.jsonl" and "recording to" in note
 
 
+def test_a_take_created_after_the_check_is_not_overwritten(tmp_path):
+    """The check and the open are one step: a file that appears in between keeps its bytes."""
+    from fas_control.logs import TakeWriter
+
+    taken = tmp_path / "take.jsonl"
+    taken.write_text("another session's take\n")  # created after `unused_path` said the name was free
+    writer = TakeWriter(taken, {"mapping": {}}, exclusive=True)
+    writer.close()
+    assert taken.read_text() == "another session's take\n"
+    assert writer.path == tmp_path / "take-2.jsonl" and writer.path.stat().st_size > 0
+
+
 class Flaky(DeviceReader):
     def _run(self, stop):
         stop.wait()

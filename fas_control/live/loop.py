@@ -95,7 +95,8 @@ class LiveSession:
 
         header = {"face_files": face_files(self.pipeline), **self.header,
                   "devices": {a: r.spec for a, r in self.readers.items()}, "fps": self.fps, "start_ns": self._t0}
-        self._writer = TakeWriter(path, header)
+        self._writer = TakeWriter(path, header, exclusive=True)  # never over a take that appeared meanwhile
+        path = self._writer.path
         self._logs.append(Path(path))
         log.info("recording to %s", path)
 

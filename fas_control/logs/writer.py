@@ -29,7 +29,8 @@ class TakeWriter:
     flush, so at most the last 100 ms are lost, and fsync runs at most every 100 ms.
     """
 
-    def __init__(self, path, header: dict, *, compress: bool = False, flush_interval: float = FLUSH_INTERVAL_S):
+    def __init__(self, path, header: dict, *, compress: bool = False, flush_interval: float = FLUSH_INTERVAL_S,
+                 exclusive: bool = False):
         self.path = Path(path)
         self.header = check_header(normalize_header(header), str(self.path))
         self.compress = compress
@@ -46,11 +47,24 @@ class TakeWriter:
         self._wrote_end = False
         make_parent(self.path)
         try:  # opened here so a bad path fails at once; the thread writes
-            self._file = open(self.path, "wb")
+            self._file = self._open_exclusive() if exclusive else open(self.path, "wb")
         except OSError as exc:
             raise FasError(f"{self.path}: cannot write the take log: {exc.strerror or exc}") from None
         self._thread = threading.Thread(target=self._run, name=f"take-writer:{self.path.name}", daemon=True)
         self._thread.start()
+
+    def _open_exclusive(self):
+        """Create the log, never opening a file that exists (another take that took the name between
+        the check and now): the next free NAME-N.EXT instead, said in the log."""
+        from fas_control.paths import unused_path
+
+        while True:
+            try:
+                return open(self.path, "xb")
+            except FileExistsError:
+                taken, (self.path, _) = self.path, unused_path(self.path)
+                self.final_path = self.path
+                log.warning("%s was created meanwhile; recording to %s instead", taken, self.path)
 
     # --- producer side (frame loop, reader threads) ------------------------------------------
     def write(self, event: ControlEvent) -> None:
