@@ -10,6 +10,8 @@ CAVITY_DEPTH = 0.75  # of the half depth behind the corners: where the cavity's 
 CORNER_SHARE_RUN = 0.5  # with a corner drop: the upper lip's share rises over the last 2 x this of the half-width
 CORNER_ROUND = 0.3  # fixed corners: the last 2 x this of the half-width rounds (C1) into the corner
 LIP_SPLIT = 0.65  # the lips' rises (rise()): gentler over the middle 0.65 of the half-width, where the lips are tall
+CORNER_SHARE_WIDEN = 4.0  # with a corner drop: above the line the share's fade height grows from falloff to
+# SIDE_FALLOFF x falloff over this many half-widths past the corners (1 = the band: folded beside the ala)
 
 
 def rotation_matrix(axis, degrees: float) -> np.ndarray:
@@ -51,7 +53,8 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
     rounded C1 into 1 over the last 2 CORNER_ROUND): the lower lip drops as a rounded U, its
     middle and the chin below it move whole.
     c = `corner_drop`: w = s + (1 - s) w_rule with s = r c below the line and r c K(t) (1 - S(h / b))
-    at height h above it (K = rise(t): 0 at the upper lip's middle, 1 at and beyond the corners):
+    at height h above it (K = rise(t): 0 at the upper lip's middle, 1 at and beyond the corners; S over
+    b_s, which grows from falloff to SIDE_FALLOFF x falloff over CORNER_SHARE_WIDEN half-widths past the corners):
     the corners go down c of the way with the jaw, the upper lip near them follows, the corner
     is one weight on both lips (no tear) and the lower lip's bend is 1 - c of what it was. b = falloff between the corners, growing (C2) to SIDE_FALLOFF x falloff
     one half-width beyond them (a wide band on the jaw's sides, which shades smoothly).
@@ -91,9 +94,10 @@ def jaw_weights(points, corners, middle, up, forward, margin, falloff, roundness
             L = np.where(t < t0, t * t, np.where(t < 1.0, hermite(t, t0, 1.0, t0 * t0, 2.0 * t0, 1.0, 0.0), 1.0))
         weight += roundness * (1.0 - L * (1.0 - smootherstep(depth / band)))
     weight = np.clip(weight, 0.0, 1.0)
+    share_height = falloff * (1.0 + (SIDE_FALLOFF - 1.0) * smootherstep((t - 1.0) / CORNER_SHARE_WIDEN))
     # the corners' share rB: continuous across the line beyond and at the corners (no tear)
     share = roundness * corner_drop * np.where(
-        below, 1.0, rise((t - 1.0) / (2.0 * CORNER_SHARE_RUN) + 1.0, LIP_SPLIT) * (1.0 - smootherstep(-depth / band)))
+        below, 1.0, rise((t - 1.0) / (2.0 * CORNER_SHARE_RUN) + 1.0, LIP_SPLIT) * (1.0 - smootherstep(-depth / share_height)))
     rule = weight
     weight = share + (1.0 - share) * np.where(below, rule, 0.0)
     inside = below | (share > 0)
