@@ -8,9 +8,12 @@ from .shape import (C_BACK, C_FACE, EYE_BAND, EYE_INNER_U, EYE_OUTER_U, EYE_ROW,
                     eye_upper_offset, mouth_half_gap)
 
 # (start, end, spacing factor): the face is fine, the sides, the neck and the crown coarser.
+# The chin's front (-4.7 .. -3.4) is as fine as the face (was 1.4: the chin's ball folded 42 deg at
+# rest at 8k, AU16 and disgust creased there); the crown 2.8 (was 2.4) gives the rows back, so every
+# resolution keeps its vertex count and the rows above the chin stay where they were.
 COLUMN_BANDS = ((0.0, 3.6, 1.0), (3.6, C_FACE, 1.35), (C_FACE, C_FACE + 7.0, 1.5), (C_FACE + 7.0, C_BACK, 2.6))
-ROW_BANDS = ((V_BOTTOM, -6.0, 2.6), (-6.0, -3.4, 1.4), (-3.4, -2.9, 1.0), (-2.9, -1.6, 0.7), (-1.6, 4.2, 1.0),
-             (4.2, 7.5, 1.4), (7.5, V_POLE, 2.4))
+ROW_BANDS = ((V_BOTTOM, -6.0, 2.6), (-6.0, -4.7, 1.4), (-4.7, -3.4, 1.0), (-3.4, -2.9, 1.0), (-2.9, -1.6, 0.7), (-1.6, 4.2, 1.0),
+             (4.2, 7.5, 1.4), (7.5, V_POLE, 2.8))
 POLE_GAP = 0.5  # the last ring of rows stops this far (in v) short of the crown point
 
 
