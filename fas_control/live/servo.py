@@ -13,14 +13,22 @@ import time
 
 log = logging.getLogger("fas_control.live")
 OUTPUT_NICE = -10  # the servo thread asks for this nice value; without the right to, it keeps its own
+OUTPUT_RT_PRIORITY = 10  # or, where allowed, this SCHED_FIFO priority (as JACK's clients run): it preempts the renderer
 
 
-def raise_priority(nice: int = OUTPUT_NICE) -> bool:
-    """Give the calling thread a higher CPU priority (a lower nice value) where the system allows it."""
+def raise_priority(nice: int = OUTPUT_NICE, realtime: bool = False) -> bool:
+    """Give the calling thread a higher CPU priority where the system allows it: SCHED_FIFO when
+    `realtime` (unless FAS_CONTROL_RT=0), else (or without the right to) a lower nice value."""
     if not hasattr(os, "setpriority"):
         return False
+    tid = threading.get_native_id()
+    if realtime and os.environ.get("FAS_CONTROL_RT", "1") != "0" and hasattr(os, "sched_setscheduler"):
+        try:  # a real-time thread that only ever runs for a few hundred microseconds at a time
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(OUTPUT_RT_PRIORITY))
+            return True
+        except OSError:  # no CAP_SYS_NICE / RLIMIT_RTPRIO: try a nice value instead
+            pass
     try:  # Linux: a thread is a task with its own nice value
-        tid = threading.get_native_id()
         if os.getpriority(os.PRIO_PROCESS, tid) > nice:
             os.setpriority(os.PRIO_PROCESS, tid, nice)
         return True
@@ -51,7 +59,7 @@ class ServoThread:
 
     def _run(self) -> None:
         if self.priority:
-            self.raised = raise_priority()
+            self.raised = raise_priority(realtime=True)  # it runs a few hundred microseconds at a time
         session = self.session
         while not self._stop.is_set():
             try:
