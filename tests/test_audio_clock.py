@@ -15,7 +15,7 @@ from fas_control.logs import read_source
 from fas_control.pipeline import FrameMark
 from fas_control.takes.tracks import state_channels, track_from_take, write_track_take
 
-from .test_takes_layers import FPS, LIVE_MAPPING, RESOLUTION, base_track
+from .test_takes_layers import FPS, LIVE_MAPPING, RESOLUTION, assert_replays_identically, base_track
 
 FAST = 1.03        # the sink's clock against the monotonic clock
 LATENCY_S = 0.02   # its first sample is heard this long after the start
@@ -125,7 +125,6 @@ def test_loop_passes_wrap_with_the_soundtrack_and_keep_its_clock(tmp_path):
 
 
 def test_an_overdub_on_a_drifting_clock_holds_what_the_live_loop_showed(tmp_path):
-    from fas_control.logs.replay import build_pipeline, replay_frames
 
     base = write_track_take(tmp_path / "base.jsonl", base_track(1.5), origin_ns=10**12)
     args, mapping, _ = live_args(tmp_path, "--play", str(base), "--arm", "AU12",
@@ -147,12 +146,7 @@ def test_an_overdub_on_a_drifting_clock_holds_what_the_live_loop_showed(tmp_path
     assert track.channels["AU1"][last] == played.value("AU1", position)
     assert read_source(new).header["audio"]["offset_s"] == -LATENCY_S
 
-    def replay():
-        take = read_source(new)
-        pipe, _ = build_pipeline(take)
-        return [v.copy() for _, _, v in replay_frames(take, pipe, FPS)]
-    first, second = replay(), replay()
-    assert len(first) >= len(shown) - 1 and all(np.array_equal(a, b) for a, b in zip(first, second))
+    assert_replays_identically(new, len(shown) - 1)
 
 
 class PortAudioStream:

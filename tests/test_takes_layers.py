@@ -138,7 +138,6 @@ def test_overdub_with_a_simulated_box_writes_a_complete_take_that_replays_exactl
     from fas_control.live import LiveSession
     from fas_control.live.setup import device_specs, open_readers
     from fas_control.logs import read_source
-    from fas_control.logs.replay import build_pipeline, replay_frames
     from fas_control.pipeline import Pipeline
     from fas_control.takes.live_layers import LivePlan
     import argparse
@@ -176,12 +175,7 @@ def test_overdub_with_a_simulated_box_writes_a_complete_take_that_replays_exactl
     assert sources["AU12"]["from"] == "live" and sources["jaw"]["from"] == "take"
     assert sources["jaw"]["take"] == str(base) and sources["AU12"]["pass"].endswith(".performance.jsonl")
 
-    def replay():
-        take = read_source(new)
-        pipe, _ = build_pipeline(take)
-        return [v.copy() for _, _, v in replay_frames(take, pipe, FPS)]
-    first, second = replay(), replay()
-    assert len(first) >= len(shown) - 1 and all(np.array_equal(a, b) for a, b in zip(first, second))
+    assert_replays_identically(new, len(shown) - 1)
 
 
 def test_live_with_a_soundtrack_records_it_and_the_layered_take_keeps_it(tmp_path, capsys):
@@ -230,3 +224,16 @@ def test_punch_or_loop_without_a_played_take_is_one_clear_error(tmp_path, capsys
     assert main(["live", "--mapping", str(mapping), "--loop", "1:2", "--headless", "--seconds", "0.1"]) == 2
     assert capsys.readouterr().err.strip().endswith("--loop: needs --play TAKE (the take whose section is "
                                                      "replaced or repeated)")
+
+
+def assert_replays_identically(path, min_frames):
+    """Two replays of the take at `path` give the same vertices, frame for frame."""
+    from fas_control.logs import read_source
+    from fas_control.logs.replay import build_pipeline, replay_frames
+
+    def replay():
+        take = read_source(path)
+        pipe, _ = build_pipeline(take)
+        return [v.copy() for _, _, v in replay_frames(take, pipe, FPS)]
+    first, second = replay(), replay()
+    assert len(first) >= min_frames and all(np.array_equal(a, b) for a, b in zip(first, second))
