@@ -117,6 +117,24 @@ def test_sheet_values(variant):
     np.testing.assert_allclose(strong[0], [0, math.cos(math.radians(67.5)), 0], atol=1e-12)
 
 
+def test_sheet_peak_blend_is_c2_and_opt_in():
+    """peak_blend: one C2 quintic from lambda = 1 - b to the zone end; 0 keeps the old profile."""
+    y = -np.linspace(0.0, 5.0, 5001)                    # A at y = 0, I at y = -2 (lambda = -y / 2), delta 2
+    pts = np.column_stack([0 * y, y, 0 * y])
+    base = disp("sheet", pts)[:, 1]
+    np.testing.assert_array_equal(disp("sheet", pts, peak_blend=0.0)[:, 1], base)
+    got = disp("sheet", pts, peak_blend=0.3)[:, 1]
+    lam = -y / 2
+    np.testing.assert_allclose(got[lam <= 0.7], base[lam <= 0.7], atol=1e-12)   # above 1 - b: unchanged
+    assert got[np.argmin(abs(lam - 1.0))] < base[np.argmin(abs(lam - 1.0))]     # the peak is rounded off
+    assert np.all(got[lam >= 2.15] == 0.0)                                       # same zone end
+    h = y[0] - y[1]
+    d2 = np.diff(got, 2) / h ** 2
+    jump = np.abs(np.diff(d2))[(lam[2:-1] > 0.6) & (lam[2:-1] < 2.3)]
+    assert jump.max() < 0.02                                                     # no curvature step
+    assert np.abs(np.diff(np.diff(base, 2) / h ** 2)).max() > 0.1                # the old profile had one
+
+
 def test_jaw_rotation_values():
     p = np.array([[0.0, -3.0, 4.0], [0.0, -3.0, 4.0]])
     out = jm.rotate_jaw(p.copy(), np.array([0, 1]), np.array([1.0, 0.25]), np.zeros(3), X, 3.0)

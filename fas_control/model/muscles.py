@@ -200,12 +200,22 @@ def _sheet_profile(lam, delta, n):
     return D, slope
 
 
+def _quintic_fall(lam, t0, t1, v0, d0, c0):
+    """C2 quintic Hermite on [t0, t1] from value v0, slope d0, curvature c0 at t0 to 0, 0, 0 at t1."""
+    h = t1 - t0
+    s = np.clip((lam - t0) / h, 0.0, 1.0)
+    s3 = s ** 3
+    return (v0 * (1 - 10 * s3 + 15 * s3 * s - 6 * s3 * s * s) + h * d0 * (s - 6 * s3 + 8 * s3 * s - 3 * s3 * s * s)
+            + h * h * c0 * 0.5 * (s * s - 3 * s3 + 3 * s3 * s - s3 * s * s))
+
+
 def sheet(points, attachment, insertion, length, width, strength=1.0,
-          a=1.0, unit=1.0, variant="smooth", margin=0.1):
+          a=1.0, unit=1.0, variant="smooth", margin=0.1, peak_blend=0.0):
     """Sheet muscle (eqs 10-15): points in the rectangle move toward the attachment line.
 
     Smooth: C2 taper at the lateral edges, C1 Hermite joins at both ends of the zone (lambda = 0
-    and lambda = delta), each running SHEET_END_BLEND past the end.
+    and lambda = delta), each running SHEET_END_BLEND past the end. peak_blend b > 0 (smooth only):
+    from lambda = 1 - b to the zone's end the fall is one C2 quintic (no curvature step at the peak).
     """
     _check_variant(variant)
     attachment = np.asarray(attachment, dtype=np.float64)
@@ -233,6 +243,14 @@ def sheet(points, attachment, insertion, length, width, strength=1.0,
         if e_far > 1e-9:  # delta == 1 ends the zone at D's peak: a step no blend of this kind removes
             (d1,), (s1,) = _sheet_profile(np.array([delta - e_far]), delta, n)
             D = np.where(lam > delta - e_far, hermite(lam, delta - e_far, delta + e_far, d1, s1, 0.0, 0.0), D)
+        b = float(peak_blend)
+        if b > 0.0:
+            t0, t1 = 1.0 - b, delta + max(e_far, 0.0)
+            g, g1, g2 = t0 ** n, n * t0 ** (n - 1.0), n * (n - 1.0) * t0 ** (n - 2.0)
+            ph = (1.0 - g) * np.pi / 2
+            v0, d0 = np.cos(ph), np.sin(ph) * (np.pi / 2) * g1
+            c0 = (np.pi / 2) * (-np.cos(ph) * (np.pi / 2) * g1 * g1 + np.sin(ph) * g2)
+            D = np.where(lam > t0, _quintic_fall(lam, t0, t1, v0, d0, c0), D)
         D = D * smootherstep((half - lateral) / (margin * half))
         inside = (lam > -e) & (lam < delta + max(e_far, 0.0)) & (lateral < half)
     normal = np.cross(u, across)
