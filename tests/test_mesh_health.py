@@ -80,8 +80,8 @@ def test_every_au_and_preset_has_no_flip_and_no_crossing(default_rows):
 # angular_depressor, depressor_labii and inner_labii_nasi under the skin); the target stays TARGET: these only stop a regression.
 CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 18.0, "AU16": 26.0,
                    "happiness": 33.0, "sadness": 25.0, "fear": 24.0}
-CREASE_CEILINGS.update({"AU1": 23.5, "AU4": 16.0, "AU5": 15.0, "AU6": 16.0, "AU7": 11.0, "AU43": 21.5, "AU45": 21.5,
-                        "AU46": 21.5, "happiness": 16.0, "sadness": 23.0, "fear": 16.5, "anger": 15.5})  # eyes branch
+CREASE_CEILINGS.update({"AU1": 23.0, "AU4": 16.0, "AU5": 15.0, "AU6": 16.0, "AU7": 11.0, "AU43": 21.5, "AU45": 21.5,
+                        "AU46": 21.5, "happiness": 16.0, "sadness": 22.0, "fear": 15.0, "anger": 15.5})  # eyes branch
 CREASE_CEILINGS.update({"AU9": 14.5, "AU10": 15.0, "AU12": 10.0, "AU14": 13.5, "AU15": 15.0, "contempt": 15.0})  # cheeks branch
 
 
