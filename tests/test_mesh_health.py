@@ -92,7 +92,7 @@ def test_brought_down_creases_stay_down(default_rows):
 
 
 CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 13.5, "AU26": 21.0, "AU27": 37.0, "surprise": 21.0})  # mouth branch (read at import, before the test runs)
-CREASE_CEILINGS.update({"AU16": 23.0, "disgust": 23.0})  # lips2 branch
+CREASE_CEILINGS.update({"AU16": 22.5, "disgust": 22.0, "AU20": 7.5})  # lips2 branch (AU20: cr3-mouth)
 
 
 # The seams issue 10 names, each driven as hard as the old AUs drove it.
