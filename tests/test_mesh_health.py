@@ -91,7 +91,7 @@ def test_brought_down_creases_stay_down(default_rows):
         assert worst[label] < ceiling, f"{label}: worst new crease {worst[label]:.1f} >= {ceiling} degrees"
 
 
-CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 9.5, "AU26": 21.0, "AU27": 37.0, "surprise": 21.0})  # mouth branch (read at import, before the test runs)
+CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 9.5, "AU26": 18.5, "AU27": 33.5, "surprise": 18.5})  # mouth branch (read at import, before the test runs)
 CREASE_CEILINGS.update({"AU16": 13.0, "disgust": 15.0, "AU20": 7.5})  # lips2 branch (AU20: cr3-mouth)
 
 
