@@ -82,7 +82,7 @@ CREASE_CEILINGS = {"AU1": 27.0, "AU2": 12.0, "AU6": 33.0, "AU9": 27.5, "AU15": 1
                    "happiness": 33.0, "sadness": 25.0, "fear": 24.0}
 CREASE_CEILINGS.update({"AU1": 26.0, "AU4": 16.0, "AU5": 18.0, "AU6": 21.5, "AU7": 11.5, "AU43": 23.5, "AU45": 23.5,
                         "AU46": 23.5, "happiness": 21.5, "sadness": 24.5, "fear": 19.0, "anger": 15.5})  # eyes branch
-CREASE_CEILINGS.update({"AU9": 14.5, "AU10": 15.0, "AU12": 10.0, "AU14": 13.5, "AU15": 15.0, "contempt": 15.0})  # cheeks branch
+CREASE_CEILINGS.update({"AU9": 14.5, "AU10": 15.0, "AU12": 10.0, "AU14": 13.5, "AU15": 11.0, "contempt": 15.0})  # cheeks branch
 
 
 def test_brought_down_creases_stay_down(default_rows):
@@ -92,7 +92,7 @@ def test_brought_down_creases_stay_down(default_rows):
 
 
 CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 9.5, "AU26": 18.5, "AU27": 33.5, "surprise": 18.5})  # mouth branch (read at import, before the test runs)
-CREASE_CEILINGS.update({"AU16": 13.0, "disgust": 15.0, "AU20": 7.5})  # lips2 branch (AU20: cr3-mouth)
+CREASE_CEILINGS.update({"AU16": 13.0, "disgust": 14.5, "AU20": 7.5})  # lips2 branch (AU20: cr3-mouth)
 
 
 # The seams issue 10 names, each driven as hard as the old AUs drove it.
