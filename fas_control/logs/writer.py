@@ -91,7 +91,11 @@ class TakeWriter:
             self._queue.put({"type": END, "t_ns": end})
         self._queue.put(_CLOSE)
         self._thread.join()
-        self._file.close()
+        try:
+            self._file.close()  # flushes what is still buffered: a full disk can fail here too
+        except OSError as exc:
+            if self.error is None:
+                self.error = exc
         if self.error is not None:
             raise FasError(f"{self.path}: writing the take failed: {self.error}")
         if self.skipped:
