@@ -107,7 +107,7 @@ class _Scanner:
                 elif self.pos < len(self.text) and self.text[self.pos] not in "\n#":
                     self.key_value(section)
             except (AttributeError, ValueError, IndexError, RecursionError, tomllib.TOMLDecodeError):
-                pass  # not TOML we can read: skip the line
+                pass  # text tomllib rejects: tomllib reports the error itself; the finder just skips the line
             self.end_of_line()
 
     def header(self) -> tuple:

@@ -124,6 +124,10 @@ function renderSliders(s) {
   const want = stageSliders(s).filter((b) => tab === "muscle" ? (b.target.startsWith("muscle:") || b.target === "jaw")
     : b.target.startsWith(tab === "AU" ? "AU" : "emotion:") || (tab === "AU" && /^[LR]\d/.test(b.target)));
   const key = want.map((b) => b.id).join("|");
+  showRows(box, key, want, s);
+}
+function showRows(box, key, want, s) {
+  // rebuild the rows only when the set of sliders changed; otherwise just update their values
   if (box.dataset.key !== key) {
     box.dataset.key = key;
     box.innerHTML = want.map((b) => sliderRow(b, s)).join("");
@@ -179,13 +183,7 @@ function renderEditorSliders(s) {
   const want = stageSliders(s).filter((b) => b.target === "jaw" || b.target.startsWith("muscle:"))
     .sort((a, b) => used.has(b.target.slice(7)) - used.has(a.target.slice(7)));
   const key = editing.au + ":" + want.map((b) => b.id).join("|");
-  if (box.dataset.key !== key) {
-    box.dataset.key = key;
-    box.innerHTML = want.map((b) => sliderRow(b, s)).join("");
-    box.querySelectorAll("input").forEach(hook);
-    box.querySelectorAll("button.learn").forEach((btn) => btn.onclick = () => send({type: "learn", target: btn.dataset.target}));
-  }
-  updateRows(box, s);
+  showRows(box, key, want, s);
 }
 
 document.querySelectorAll(".tabs button").forEach((btn) => btn.onclick = () => {
