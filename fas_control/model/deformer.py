@@ -15,6 +15,7 @@ from . import jaw as jaw_math
 from . import muscles as mm
 
 COMBINE_MODES = ("sum", "sequential", "average")
+BLEND_P = 3.0  # overlap blend (smooth variant, rig field `blend`): groups combine as the p-norm of their sizes
 MUSCLE_RANGE = (0.0, 2.0)
 JAW_RANGE = (0.0, 4.0)
 _FUNCTIONS = {"linear": mm.linear, "sheet": mm.sheet,
@@ -136,6 +137,32 @@ class Deformer:
         self._rest_flat = self.rest.ravel()
         self._jaw_rest_t = np.ascontiguousarray(self.rest[self._jaw_index].T)
         self._jaw_w = self._jaw_weight[None, :]
+        self._setup_blend(basis)
+
+    def _setup_blend(self, basis):
+        """Overlap blend (smooth variant, `sum`): per blend group a compact matrix of its muscles'
+        fields on the vertices that two or more groups touch (see overlap_factor)."""
+        self._blend = None
+        groups = sorted({m.blend for m in self.rig.muscles if m.blend})
+        if self.variant != "smooth" or len(groups) < 2:
+            return
+        touched = np.zeros((len(groups), len(self.rest)), dtype=bool)
+        for m, (idx, _) in zip(self.rig.muscles, self._fields):
+            if m.blend:
+                touched[groups.index(m.blend), idx] = True
+        verts = np.flatnonzero(touched.sum(axis=0) >= 2)
+        if not len(verts):
+            return
+        rows = (3 * verts[:, None] + np.arange(3)).ravel()
+        full = sp.csr_matrix(basis[rows])
+        mats, members = [], []
+        for g in groups:
+            cols = np.array([m.blend == g for m in self.rig.muscles], dtype=np.float64)
+            mats.append(sp.csr_matrix(full @ sp.diags(cols)))
+            members.append(np.flatnonzero(cols))
+        jaw_pos = np.full(len(self.rest), -1)
+        jaw_pos[self._jaw_index] = np.arange(len(self._jaw_index))
+        self._blend = (verts, mats, members, jaw_pos[verts])
 
     @property
     def nnz(self) -> int:
@@ -243,12 +270,19 @@ class Deformer:
         active = bool(a[self._linear].any())  # a blink alone skips the sparse product
         if active:
             _add_product(self.basis, a, out)
+        blend = self._blend_step(a) if active and self._blend is not None else None
+        if blend is not None:  # the overlap blend's correction on the vertices off the jaw
+            verts, step, on_jaw = blend
+            off = on_jaw < 0
+            out.reshape(-1, 3)[verts[off]] += step[off]
         if self._eyelids and a.any():
             self._turn_lids(out.reshape(-1, 3), a)
         if self.rig.jaw is not None and (active or jaw != 0.0) and len(self._jaw_index):
             p = self._jaw_rest_t.copy()
             if active:
                 _add_product(self._jaw_basis, a, p.reshape(-1))
+            if blend is not None and (on_jaw >= 0).any():  # ... and on the jaw (it turns with the muscles')
+                p[:, on_jaw[on_jaw >= 0]] += step[on_jaw >= 0].T
             if jaw != 0.0:
                 j = self.rig.jaw
                 turn = jaw_math.rotation_matrix(j.axis, jaw * j.degrees_per_unit) - np.eye(3)
@@ -258,6 +292,17 @@ class Deformer:
                 p += step
             out[self._jaw_rows] = p.reshape(-1)
         return out.reshape(-1, 3)
+
+    def _blend_step(self, a):
+        """(vertices, correction (k, 3), their jaw positions or -1) of the overlap blend, None if under
+        two groups are active: d = sum_g d_g * overlap_factor(|d_g|) instead of sum_g d_g."""
+        verts, mats, members, on_jaw = self._blend
+        live = [i for i, cols in enumerate(members) if a[cols].any()]
+        if len(live) < 2:
+            return None
+        parts = np.stack([(mats[i] @ a).reshape(-1, 3) for i in live])
+        factor = overlap_factor(np.linalg.norm(parts, axis=2))
+        return verts, parts.sum(axis=0) * (factor - 1.0)[:, None], on_jaw
 
     def _sequential(self, a):
         out = self.rest.copy()
@@ -282,6 +327,14 @@ class Deformer:
         out = self.rest.copy()
         out[moved] += num[moved] / den[moved, None]
         return out
+
+
+def overlap_factor(sizes, p: float = BLEND_P) -> np.ndarray:
+    """||s||_p / ||s||_1 over the groups' displacement sizes s (G, k): 1 where one group moves the
+    vertex, 2^(1/p - 1) where two pull it equally (docs/model.md, overlap blend)."""
+    total = sizes.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0, (sizes ** p).sum(axis=0) ** (1.0 / p) / np.where(total > 0, total, 1.0), 1.0)
 
 
 def _add_product(matrix: sp.csr_matrix, x: np.ndarray, y: np.ndarray) -> None:

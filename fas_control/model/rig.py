@@ -295,7 +295,7 @@ def _muscle(raw, index, lines: _Lines, check: _Checker, seen: set):
         return None
     if side not in SIDES:
         check.error(at("side"), f"{label}: side", f"must be one of {', '.join(SIDES)}, not {side!r}")
-    allowed = {"name", "type", "side", "margin", *_REQUIRED[mtype], *_OPTIONAL[mtype]}
+    allowed = {"name", "type", "side", "margin", *_REQUIRED[mtype], *_OPTIONAL[mtype]} | ({"blend"} if mtype == "linear" else set())
     for key in raw:
         if key not in allowed:
             check.error(at(key), f"{label}: {key}", f"unknown field for a {mtype} muscle")
@@ -358,9 +358,12 @@ def _muscle(raw, index, lines: _Lines, check: _Checker, seen: set):
     margin = DEFAULT_MARGIN
     if "margin" in raw:
         margin = check.number(raw["margin"], at("margin"), where("margin"), 0, 1.0, True, False) or DEFAULT_MARGIN
+    blend = raw.get("blend", "")  # linear: overlap blend group of the smooth variant (deformer.py)
+    if not isinstance(blend, str):
+        check.error(at("blend"), where("blend"), "must be a string (a blend group name)")
     if len(check.errors) > n_errors:
         return None
-    return Muscle(name, mtype, side, params, margin, start, {k: at(k) for k in raw})
+    return Muscle(name, mtype, side, params, margin, start, {k: at(k) for k in raw}, blend)
 
 
 def _eyelid_params(raw, params, get, at, where, check):

@@ -27,6 +27,7 @@ class Muscle:
     margin: float = DEFAULT_MARGIN
     line: int = 0
     field_lines: dict = field(default_factory=dict)
+    blend: str = ""  # linear: overlap blend group (smooth variant, deformer.py); "" sums as before
 
 
 @dataclass
