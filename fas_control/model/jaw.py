@@ -158,7 +158,8 @@ def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fa
     lengths = np.linalg.norm(p[edges[:, 0]] - p[edges[:, 1]], axis=1)
     graph = coo_matrix((lengths, (edges[:, 0], edges[:, 1])), shape=(len(index), len(index))).tocsr()
     if proper.any():
-        dist = dijkstra(graph, directed=False, indices=np.flatnonzero(proper), min_only=True, limit=fade)
+        dist = dijkstra(graph, directed=False, indices=np.flatnonzero(proper), min_only=True, limit=fade + FLOOR_SMOOTH)
+        dist = smoothed(p, np.minimum(dist, fade + FLOOR_SMOOTH), p @ up < np.asarray(floor) @ up + FLOOR_SMOOTH)
     else:
         dist = np.full(len(index), np.inf)
     w = np.asarray(weight, dtype=np.float64) * smootherstep(1.0 - dist / fade)
@@ -166,6 +167,27 @@ def bounded(points, faces, index, weight, up, forward, floor=None, back=None, fa
         w = w * _above_open_end(points, faces, p, up, np.asarray(floor) @ up)
     keep = w > 0
     return index[keep], w[keep]
+
+
+FLOOR_SMOOTH = 1.0  # the floor fade's graph distance is averaged over this radius (smoothed): its ridges,
+# where the shortest paths from the two sides of the jaw meet (the throat's midline), were C0 folds
+
+
+def smoothed(points, values, where, radius=FLOOR_SMOOTH):
+    """`values` at the points `where` replaced by their average over the points within `radius`, weighted
+    by the C2 bump (1 - (r / radius)^2)^3: a distance field's ridges (C0) become C2 bends of width radius."""
+    from scipy.spatial import cKDTree
+    sel = np.flatnonzero(where)
+    if not len(sel) or radius <= 0:
+        return values
+    tree = cKDTree(points)
+    pairs = cKDTree(points[sel]).sparse_distance_matrix(tree, radius, output_type="coo_matrix")
+    k = (1.0 - (pairs.data / radius) ** 2) ** 3
+    num = np.bincount(pairs.row, weights=k * values[pairs.col], minlength=len(sel))
+    den = np.bincount(pairs.row, weights=k, minlength=len(sel)) + 1.0  # + the point itself (distance 0)
+    out = np.array(values, dtype=np.float64)
+    out[sel] = (num + values[sel]) / den
+    return out
 
 
 NECK_CLEAR = 1.1   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
