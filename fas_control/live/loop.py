@@ -326,6 +326,8 @@ class LiveSession:
         """Run until stop_event is set (Ctrl-C, SIGTERM, a window closed) or for duration_s seconds."""
         from fas_control.outputs.driver import FrameDriver
 
+        from .priority import restore, show_priority
+
         switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(SWITCH_INTERVAL_S)  # a busy render thread hands the GIL over within 0.1 ms, not 5
         self._t0 = time.monotonic_ns()
@@ -339,7 +341,8 @@ class LiveSession:
             sinks.append(Output())  # renders and drops the picture
         driver = self._driver = FrameDriver(self.pipeline.face, sinks + self.actuators, self.size, stats=self.stats,
                                             want_vertices=bool(self.frame_taps), errors=self.output_errors,
-                                            renderer_options=_moving_options(self.pipeline))
+                                            renderer_options=_moving_options(self.pipeline), show_priority=True)
+        own_nice = show_priority()  # the frame loop, and the readers it starts, run ahead of a browser (live/priority.py)
         driver.on_idle(self._frame_wake.set)  # an early start may go once the renderer is free
         if self.actuators:
             from .servo import ServoThread
@@ -421,6 +424,7 @@ class LiveSession:
                         self._print_status(final=True)
                     sys.setswitchinterval(switch_interval)
                     gc.unfreeze()
+                    restore(own_nice)
         return LiveSummary((time.monotonic_ns() - t0) / 1e9, {**self.stats.as_dict(), **self.faults()},
                            [r.status() for r in self.readers.values()], self._logs)
 

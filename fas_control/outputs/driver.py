@@ -14,7 +14,7 @@ import numpy as np
 from .base import ACTIVATIONS, IMAGE, VERTICES, Frame
 
 log = logging.getLogger("fas_control.outputs")
-RENDER_NICE = 5  # with actuators, pixels give way to servo commands when the CPU is short
+RENDER_NICE = 10  # with actuators, the render thread runs this much below the show (nice 0): pixels give way to servo commands
 
 
 def output_failed(out, exc: BaseException, errors: dict) -> None:
@@ -37,7 +37,7 @@ class FrameDriver:
 
     def __init__(self, face, sinks=(), size=(512, 512), platform: str | None = None, stats=None,
                  every_frame: bool = False, want_vertices: bool = False, errors: dict | None = None,
-                 renderer_options: dict | None = None):
+                 renderer_options: dict | None = None, show_priority: bool = False):
         self.face, self.sinks, self.stats, self.every_frame = face, list(sinks), stats, every_frame
         self.errors = {} if errors is None else errors  # output name -> its first failure (reported once)
         self.image_sinks = [s for s in self.sinks if IMAGE in _needs(s)]
@@ -57,6 +57,7 @@ class FrameDriver:
 
             self._worker = RenderWorker(face, size[0], size[1], self._rendered, platform=platform,
                                         merge=self._merge, nice=RENDER_NICE if self.servo_sinks else 0,
+                                        show_priority=show_priority,
                                         on_superseded=stats.frame_superseded if stats is not None else None,
                                         **(renderer_options or {}))
         self.rendered = 0

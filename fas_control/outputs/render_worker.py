@@ -18,10 +18,12 @@ class RenderWorker:
     folds a superseded frame's tag into the one replacing it."""
 
     def __init__(self, face, width: int, height: int, on_frame, platform: str | None = None, merge=None,
-                 on_superseded=None, start_timeout: float = 60.0, nice: int = 0, **renderer_options):
+                 on_superseded=None, start_timeout: float = 60.0, nice: int = 0, show_priority: bool = False,
+                 **renderer_options):
         self._face, self._size, self._platform, self._options = face, (int(width), int(height)), platform, renderer_options
         self._on_frame, self._merge, self._on_superseded = on_frame, merge, on_superseded
-        self._nice = nice  # > 0: the render thread yields the CPU to the frame loop and the actuators
+        self._nice = nice  # added to the show's priority (live/priority.py): > 0 gives way to the actuators
+        self._show_priority = show_priority  # live: the render thread runs at the show's priority
         self._cond = threading.Condition()
         self._job: tuple | None = None  # (tag, vertices or None)
         self._rendering = False
@@ -69,11 +71,12 @@ class RenderWorker:
     def _run(self):
         from fas_control.render.renderer import Renderer
 
-        if self._nice > 0 and hasattr(os, "setpriority"):
-            try:  # Linux: a thread is a task with its own nice value
-                os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), os.getpriority(os.PRIO_PROCESS, 0) + self._nice)
-            except OSError:
-                pass
+        from fas_control.live.priority import SHOW_NICE, enabled, set_thread_nice
+
+        if self._show_priority and enabled():  # before the context: Mesa's raster threads inherit it
+            set_thread_nice(SHOW_NICE + self._nice)
+        elif self._nice > 0:
+            set_thread_nice(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) + self._nice)
         try:
             renderer = Renderer(self._face, *self._size, platform=self._platform, **self._options)
         except BaseException as exc:  # raised again in the constructor's thread
