@@ -105,6 +105,7 @@ def test_mostly_moving_frames_draw_the_whole_skin_and_recuts_leak_nothing(rigged
     rng = np.random.default_rng(3)
     with Renderer(face, SIZE, SIZE, moving=movable_vertices(deformer)) as renderer, \
             Renderer(face, SIZE, SIZE, moving=False) as whole:
+        renderer.NARROW_FRAMES = 10**9  # the rig's cut only (narrow cuts: the next test)
         renderer.render(shapes[1])
         counts = renderer.gl_object_counts()
         for k in range(6):  # each frame moves a new patch: a new cut each time
@@ -133,3 +134,39 @@ def test_an_open_mask_cut_keeps_its_parts_behind_the_skin(waters_dir):
         assert cut.split_share is not None and not cut._draw.parts_depth_tested
         for vertices in (face.vertices, opened):
             assert_same_picture(cut.render(vertices), whole.render(vertices))
+
+
+def test_one_part_moving_gets_a_narrow_cut_and_every_frame_stays_right(rigged):
+    """One fader moving (the lip corners) over a held face: after NARROW_FRAMES frames the skin is cut
+    narrow in the current pose and a frame redraws only that part; a frame moving something else is
+    drawn with the rig's cut, and a new steady part gets a new narrow cut. The picture never changes."""
+    from fas_control.render import Renderer
+    from fas_control.render.split import movable_vertices
+
+    face, deformer = rigged
+    names = deformer.muscle_names
+    held = {m: 0.4 for m in names if m.startswith("frontalis")}
+
+    def frame(corner, jaw=0.2, brow=0.4):
+        inner = {m: brow for m in names if m.startswith("frontalis_inner")}
+        return deformer.deform({**held, **inner, **{m: corner for m in names if m.startswith("zygomatic_major")}}, jaw)
+
+    with Renderer(face, SIZE, SIZE, moving=movable_vertices(deformer)) as cut, \
+            Renderer(face, SIZE, SIZE, moving=False) as whole:
+        for k in range(Renderer.NARROW_FRAMES + 4):
+            vertices = frame(0.1 * (k + 1))
+            assert_same_picture(cut.render(vertices), whole.render(vertices))
+        assert cut.narrow_cuts == 1
+        renderer_counts = cut.gl_object_counts()
+        assert cut.narrow_share is not None and cut.narrow_share < 0.5 * cut.split_share
+        opened = frame(0.9, jaw=1.5)  # the jaw too: outside the narrow part, drawn with the rig's cut
+        assert_same_picture(cut.render(opened), whole.render(opened))
+        assert cut.narrow_cuts == 1
+        for k in range(Renderer.NARROW_EVERY + Renderer.NARROW_FRAMES + 2):  # now the brows move on their own
+            vertices = frame(0.9, jaw=1.5, brow=0.4 + 0.01 * k)
+            picture = cut.render(vertices)
+            if k % 8 == 0:
+                assert_same_picture(picture, whole.render(vertices))
+        assert cut.narrow_cuts == 2
+        assert_same_picture(cut.render(vertices), whole.render(vertices))
+        assert cut.gl_object_counts() == renderer_counts  # the old narrow cut's objects were freed

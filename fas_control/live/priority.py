@@ -7,8 +7,10 @@ from __future__ import annotations
 
 import os
 import threading
+from pathlib import Path
 
 SHOW_NICE = -10  # nice value of the frame loop, the render thread and the readers during a take
+RASTER_THREADS = ("llvmpipe-",)  # Mesa's raster threads (one set per process, made with the first context)
 
 
 def enabled() -> bool:
@@ -44,3 +46,30 @@ def restore(before: int | None) -> None:
     """Give the calling thread back the nice value show_priority returned (None: nothing to do)."""
     if before is not None:
         set_thread_nice(before)
+
+
+def set_raster_nice(nice: int) -> dict[int, int]:
+    """Set the nice value of this process's Mesa raster threads (Linux); {thread id: value it had}."""
+    before = {}
+    tasks = Path("/proc/self/task")
+    if not tasks.is_dir():
+        return before
+    for task in tasks.iterdir():
+        try:
+            if not (task / "comm").read_text().startswith(RASTER_THREADS):
+                continue
+            tid = int(task.name)
+            old = os.getpriority(os.PRIO_PROCESS, tid)
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+            before[tid] = old
+        except (OSError, ValueError):  # gone, or no right to
+            continue
+    return before
+
+
+def restore_raster(before: dict[int, int]) -> None:
+    for tid, nice in before.items():
+        try:
+            os.setpriority(os.PRIO_PROCESS, tid, nice)
+        except OSError:
+            pass

@@ -71,9 +71,10 @@ class RenderWorker:
     def _run(self):
         from fas_control.render.renderer import Renderer
 
-        from fas_control.live.priority import SHOW_NICE, enabled, set_thread_nice
+        from fas_control.live.priority import SHOW_NICE, enabled, restore_raster, set_raster_nice, set_thread_nice
 
-        if self._show_priority and enabled():  # before the context: Mesa's raster threads inherit it
+        show = self._show_priority and enabled()
+        if show:
             set_thread_nice(SHOW_NICE + self._nice)
         elif self._nice > 0:
             set_thread_nice(os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) + self._nice)
@@ -84,6 +85,7 @@ class RenderWorker:
                 self.error = exc
                 self._cond.notify_all()
             return
+        raster = set_raster_nice(SHOW_NICE + self._nice) if show else {}  # they draw this thread's frames
         self.gl_renderer = getattr(renderer, "gl_renderer", None)
         with self._cond:
             self._ready = True
@@ -115,6 +117,7 @@ class RenderWorker:
                 self._cond.notify_all()
         finally:
             renderer.close()
+            restore_raster(raster)
 
     @property
     def idle(self) -> bool:

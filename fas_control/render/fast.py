@@ -291,7 +291,7 @@ class FaceDraw:
         shader_sources(lighting, 1, shading)  # refuse unknown names before any GL work
         scene = face_scene.scene
         self._meshes, self.programs, self._framebuffers, self._renderbuffers = [], [], [], []
-        self._split_mesh, self._split_fb = None, None  # set_split: the per-frame part of the skin
+        self._splits = {}  # set_split: slot -> (per-frame part of the skin, its backdrop's (framebuffers, renderbuffers))
         try:
             self._build(GL, face_scene, scene)
         except BaseException:
@@ -499,22 +499,23 @@ class FaceDraw:
     def upload_skin(self, vertices, normals) -> None:
         self.skin.upload(self.GL, vertices, normals)
 
-    def set_split(self, split, rest_vertices=None, rest_normals=None) -> None:
-        """Cut the skin (split.SkinSplit, None = draw it whole again): its static triangles are drawn
-        once, at rest (`rest_vertices`, `rest_normals`), into a second backdrop, colour and depth,
-        over the static parts; `draw(split=True)` then draws only the per-frame mesh
-        (`upload_split`) over that backdrop, so occlusion between the two stays as in a whole draw."""
+    def set_split(self, split, rest_vertices=None, rest_normals=None, slot: str = "wide") -> None:
+        """Cut the skin (split.SkinSplit, None = forget the slot's cut): its static triangles are drawn
+        once, in the pose `rest_vertices` with `rest_normals`, into the slot's backdrop, colour and
+        depth, over the static parts; `draw(split=slot)` then draws only the per-frame mesh
+        (`upload_split`) over that backdrop, so occlusion between the two stays as in a whole draw.
+        Several slots (cuts of different poses) can be kept at once."""
         GL = self.GL
-        self._delete_split()
+        self._delete_split(slot)
         if split is None:
             return
         colors, materials, _ = self._skin_arrays
         pick = (lambda values: None if values is None else np.asarray(values)[split.drawn])
         framebuffers, renderbuffers = [], []
-        self._split_fb = (framebuffers, renderbuffers)
-        self._split_mesh = _Mesh(GL, rest_vertices[split.drawn], rest_normals[split.drawn], pick(colors),
-                                 split.drawn_faces, dynamic=True, materials=pick(materials))
-        self._split_mesh.cull, self._split_mesh.program = self.skin.cull, self.skin.program
+        mesh = _Mesh(GL, rest_vertices[split.drawn], rest_normals[split.drawn], pick(colors),
+                     split.drawn_faces, dynamic=True, materials=pick(materials))
+        mesh.cull, mesh.program = self.skin.cull, self.skin.program
+        self._splits[slot] = (mesh, (framebuffers, renderbuffers))
         backdrop = self._framebuffer(GL, self.samples, depth=True, framebuffers=framebuffers,
                                      renderbuffers=renderbuffers)
         self._start_frame(GL, backdrop)  # the static parts, exactly as a whole frame starts
@@ -528,20 +529,20 @@ class FaceDraw:
                 static.delete(GL)
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
 
-    def upload_split(self, vertices, normals) -> None:
-        """Positions and normals of the per-frame mesh's vertices (split.drawn order)."""
-        self._split_mesh.upload(self.GL, vertices, normals)
+    def upload_split(self, vertices, normals, slot: str = "wide") -> None:
+        """Positions and normals of the slot's per-frame mesh's vertices (split.drawn order)."""
+        self._splits[slot][0].upload(self.GL, vertices, normals)
 
-    def _delete_split(self) -> None:
+    def _delete_split(self, slot: str | None = None) -> None:
+        """Free one slot's cut (None: every slot's)."""
         GL = self.GL
-        if self._split_mesh is not None:
-            self._split_mesh.delete(GL)
-            self._split_mesh = None
-        if self._split_fb is not None:
-            framebuffers, renderbuffers = self._split_fb
+        for name in list(self._splits) if slot is None else [slot]:
+            if name not in self._splits:
+                continue
+            mesh, (framebuffers, renderbuffers) = self._splits.pop(name)
+            mesh.delete(GL)
             GL.glDeleteFramebuffers(len(framebuffers), framebuffers)
             GL.glDeleteRenderbuffers(len(renderbuffers), renderbuffers)
-            self._split_fb = None
 
     def _start_frame(self, GL, framebuffer) -> None:
         """Bind `framebuffer` holding the static parts' backdrop (or the clear colour) with the depth
@@ -568,22 +569,24 @@ class FaceDraw:
         self.GL.glUniform1f(location, float(value))
         self.GL.glUseProgram(0)
 
-    def draw(self, split: bool = False) -> np.ndarray:
+    def draw(self, split: str | bool = False) -> np.ndarray:
         """Draw every mesh and read the frame back: a new RGB uint8 (height, width, 3) array;
-        `split`: only the per-frame mesh over the backdrop of set_split (else the whole skin).
+        `split`: a slot of set_split (True: "wide"): only its per-frame mesh over its backdrop
+        (False: the whole skin).
 
         GL_RGB straight into the new array: on llvmpipe 0.4 ms at 512 px against 1.9 ms for
         GL_RGBA into a preallocated buffer plus numpy's flip-and-drop-alpha copy (1.5 vs 7.9 at 1024).
         """
         GL = self.GL
         if split:
-            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._split_fb[0][0])
+            mesh, (framebuffers, _) = self._splits["wide" if split is True else split]
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, framebuffers[0])
             GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._draw_fb)
             GL.glBlitFramebuffer(0, 0, self.width, self.height, 0, 0, self.width, self.height,
                                  GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
             GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._draw_fb)
             GL.glViewport(0, 0, self.width, self.height)
-            self._draw_mesh(GL, self._split_mesh)
+            self._draw_mesh(GL, mesh)
         else:
             self._start_frame(GL, self._draw_fb)
             self._draw_mesh(GL, self.skin)

@@ -65,7 +65,7 @@ class VertexNormals:
         self.n_vertices = int(n_vertices)
         self.weighting = weighting
         self._corner_indices = [np.ascontiguousarray(column) for column in self.faces.T]
-        self.corners = corner_incidence(self.faces, self.n_vertices)
+        self._corners = None  # corner_incidence, made on the first angle-weighted call
         self.vertex_faces = face_incidence(self.faces, self.n_vertices)
         self._work: tuple | None = None  # float32 buffers of area_sums, made on first use
 
@@ -112,4 +112,6 @@ class VertexNormals:
         unit = cross / np.where(double_area > 0, double_area, 1.0)[:, None]
         cosine_terms = [-_dot(e0, e2), -_dot(e1, e0), -_dot(e2, e1)]
         per_corner = np.concatenate([np.arctan2(double_area, c)[:, None] * unit for c in cosine_terms])
-        return _normalize(self.corners @ per_corner)
+        if self._corners is None:
+            self._corners = corner_incidence(self.faces, self.n_vertices)
+        return _normalize(self._corners @ per_corner)

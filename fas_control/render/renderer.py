@@ -8,6 +8,8 @@ other threads hand vertex arrays to a `RenderThread`, which owns a Renderer on i
 """
 from __future__ import annotations
 
+import collections
+
 import os
 import threading
 import time
@@ -187,10 +189,16 @@ class Renderer:
     are drawn whole, then the skin is cut for what moved in them) or False (redraw the whole skin
     each frame). A cut costs ~80 ms at 30k vertices, so one-off renders never cut.
     The rest of the skin is drawn once into the backdrop; a frame that moves another vertex is
-    drawn whole, and the set grows to include it (split.py).
+    drawn whole, and the set grows to include it (split.py). While the changes from frame to frame
+    stay inside a small part of that set (one fader moving), the skin is also cut narrow: the
+    backdrop then holds the whole face in the current pose but that part, and a frame that changes
+    only it redraws only it (`narrow_share`); any other frame uses the rig's cut as before.
     """
 
     MAX_SPLITS = 16  # re-cuts of the skin (a new vertex moved) before it is drawn whole for good
+    NARROW_FRAMES = 4  # changing frames whose changes together make the set a narrow cut redraws
+    NARROW_SHARE = 0.5  # a narrow cut only for a set of at most this share of the rig's moving vertices
+    NARROW_EVERY = 60  # frames between two narrow cuts at least (a cut costs ~30 ms at 30k vertices)
     LEARN_FRAMES = 30  # moving=None: frames drawn whole (noting what moves) before the first cut
 
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
@@ -258,6 +266,11 @@ class Renderer:
         self._split_off = self._draw is None or moving is False or self._normals.weighting != "area"
         self._moving = self._seen = None
         self._learned = 0
+        self._narrow = None  # (SkinSplit, SplitNormals, base[fixed]) of the narrow cut, or None
+        self._last = None  # the last frame's vertices
+        self._recent = collections.deque(maxlen=self.NARROW_FRAMES)  # what changed in the last changing frames
+        self._since_narrow = self.NARROW_EVERY
+        self.narrow_cuts = 0
         if not self._split_off and moving is not None:
             if callable(moving):
                 moving = moving()
@@ -273,12 +286,11 @@ class Renderer:
 
         self._moving = moving
         self._splits += 1
-        materials = self.face_scene.materials.get("skin")
-        if materials is not None:  # lit by the mouth's opening (teeth, tongue): a per-frame uniform
-            moving = moving | (np.asarray(materials)[:, 3] < 0)
+        moving = self._with_mouth_lit(moving)
         if moving.mean() > MAX_MOVING_SHARE or self._splits > self.MAX_SPLITS:
-            self._split_off, self._split = True, None
+            self._split_off, self._split, self._narrow = True, None, None
             self._draw.set_split(None)
+            self._draw.set_split(None, slot="narrow")
             return False
         rest = self.face.vertices
         self._split = split_skin(self.face.faces, self._n_vertices, moving)
@@ -287,11 +299,59 @@ class Renderer:
         self._draw.set_split(self._split, rest, self._normals.area_sums(rest))
         return True
 
-    def _use_split(self, vertices: np.ndarray) -> bool:
-        """True if this frame can be drawn split: only vertices of the cut's moving set left their
-        rest position (re-cutting with the new ones first if needed)."""
-        if self._split_off:
+    def _with_mouth_lit(self, moving: np.ndarray) -> np.ndarray:
+        """`moving` and the skin lit by the mouth's opening (teeth, tongue: a per-frame uniform)."""
+        materials = self.face_scene.materials.get("skin")
+        return moving if materials is None else moving | (np.asarray(materials)[:, 3] < 0)
+
+    def _track(self, vertices: np.ndarray, fits: bool) -> bool:
+        """Note what changed since the last frame; once NARROW_FRAMES changing frames have been seen
+        and the narrow cut (if any) does not fit this frame (`fits`), cut the skin narrow, in the
+        current pose, for what changed in the last NARROW_FRAMES of them. True if it did."""
+        if self._last is None:
+            self._last = vertices.copy()
             return False
+        changed = np.any(vertices != self._last, axis=1)
+        np.copyto(self._last, vertices)
+        self._since_narrow += 1
+        if not changed.any():
+            return False
+        self._recent.append(changed)
+        if len(self._recent) < self.NARROW_FRAMES or self._since_narrow < self.NARROW_EVERY \
+                or self._moving is None or fits:
+            return False
+        return self._cut_narrow(vertices, np.logical_or.reduce(self._recent))
+
+    def _cut_narrow(self, vertices: np.ndarray, changing: np.ndarray) -> bool:
+        """Cut the skin for the `changing` vertices over a backdrop of the face in the pose `vertices`."""
+        from .split import SplitNormals, split_skin
+
+        moving = self._with_mouth_lit(changing)
+        self._since_narrow = 0
+        if moving.sum() > self.NARROW_SHARE * self._with_mouth_lit(self._moving).sum():
+            return False
+        base = np.ascontiguousarray(vertices)
+        split = split_skin(self.face.faces, self._n_vertices, moving)
+        self._narrow = (split, SplitNormals(split, self.face.faces, base),
+                        np.ascontiguousarray(base[split.fixed]))
+        self._draw.set_split(split, base, self._normals.area_sums(base), slot="narrow")
+        self.narrow_cuts += 1
+        return True
+
+    def _use_split(self, vertices: np.ndarray) -> str | None:
+        """The cut this frame can be drawn with: "narrow" if only the narrow cut's set changed from
+        its pose, "wide" if only vertices of the rig's moving set left their rest position
+        (re-cutting with the new ones first if needed), else None (the whole skin)."""
+        if self._split_off:
+            return None
+        fits = self._narrow is not None and np.array_equal(np.take(vertices, self._narrow[0].fixed, axis=0),
+                                                           self._narrow[2])
+        if fits or self._track(vertices, fits):  # (a frame that fits teaches nothing new)
+            return "narrow"
+        return "wide" if self._use_wide(vertices) else None
+
+    def _use_wide(self, vertices: np.ndarray) -> bool:
+        """True if this frame can be drawn with the rig's cut (re-cutting it first if needed)."""
         if self._split is not None and np.array_equal(np.take(vertices, self._split.fixed, axis=0),
                                                       self._fixed_rest):
             return True
@@ -303,6 +363,11 @@ class Renderer:
                 return False
             return self._cut(self._seen)
         return self._cut(changed | self._moving)
+
+    @property
+    def narrow_share(self) -> float | None:
+        """Share of the skin's triangles a frame of the narrow cut draws, None without one."""
+        return None if self._narrow is None else len(self._narrow[0].drawn_faces) / len(self.face.faces)
 
     @property
     def split_share(self) -> float | None:
@@ -339,13 +404,14 @@ class Renderer:
         if self._draw is not None:
             split = self._use_split(vertices)
             if split:
-                drawn = np.take(vertices, self._split.drawn, axis=0)
-                self._draw.upload_split(drawn, self._split_normals(drawn))
+                cut, normals = self._narrow[:2] if split == "narrow" else (self._split, self._split_normals)
+                drawn = np.take(vertices, cut.drawn, axis=0)
+                self._draw.upload_split(drawn, normals(drawn), slot=split)
             else:
                 area = self._normals.weighting == "area"
                 self._draw.upload_skin(vertices, self._normals.area_sums(vertices) if area else self._normals(vertices))
             self._draw.set_mouth_light(mouth_light(self.face, vertices))
-            image = self._draw.draw(split=split)
+            image = self._draw.draw(split=split or False)
             self.frames_rendered += 1
             return image
         self._upload(vertices)

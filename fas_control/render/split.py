@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .normals import VertexNormals, face_incidence
+from .normals import VertexNormals
 
 MAX_MOVING_SHARE = 0.8  # more of the skin than this moving: the split saves too little, draw it whole
 
@@ -40,7 +40,9 @@ def split_skin(faces: np.ndarray, n_vertices: int, moving) -> SkinSplit:
     turning = np.zeros(n_vertices, dtype=bool)  # normal may change
     turning[faces[changing].ravel()] = True
     redrawn = turning[faces].any(axis=1)
-    drawn = np.unique(faces[redrawn])
+    in_drawn = np.zeros(n_vertices, dtype=bool)
+    in_drawn[faces[redrawn].ravel()] = True
+    drawn = np.flatnonzero(in_drawn)
     compact = np.full(n_vertices, -1, dtype=np.int64)
     compact[drawn] = np.arange(len(drawn))
     return SkinSplit(mask, np.flatnonzero(~mask), drawn, compact[faces[redrawn]], compact[faces[changing]],
@@ -74,12 +76,20 @@ class SplitNormals:
 
     def __init__(self, split: SkinSplit, faces: np.ndarray, rest: np.ndarray):
         faces = np.asarray(faces, dtype=np.int64)
-        still = ~split.moving[faces].any(axis=1)
-        still_faces = faces[still]
-        p0, p1, p2 = (rest[still_faces[:, k]] for k in range(3))
+        n = len(rest)
+        compact = np.full(n, -1, dtype=np.int64)
+        compact[split.drawn] = np.arange(len(split.drawn))
+        # the still triangles round a drawn vertex (only those add to its normal): their cross products, summed
+        ring = compact[faces]
+        ring_faces = faces[~split.moving[faces].any(axis=1) & (ring >= 0).any(axis=1)]
+        p0, p1, p2 = (rest[ring_faces[:, k]] for k in range(3))
         cross = np.cross(p1 - p0, p2 - p0)
-        constant = face_incidence(still_faces, len(rest)) @ cross
-        self.constant = np.ascontiguousarray(constant[split.drawn], dtype=np.float32)
+        corners = compact[ring_faces].ravel()
+        keep = corners >= 0
+        weights = np.repeat(cross, 3, axis=0)[keep]
+        self.constant = np.ascontiguousarray(np.stack(
+            [np.bincount(corners[keep], weights=weights[:, k], minlength=len(split.drawn)) for k in range(3)],
+            axis=1), dtype=np.float32)
         self._changing = VertexNormals(split.changing_faces, len(split.drawn), weighting="area")
 
     def __call__(self, drawn_vertices: np.ndarray) -> np.ndarray:
