@@ -266,9 +266,10 @@ class Renderer:
         self._split_off = self._draw is None or moving is False or self._normals.weighting != "area"
         self._moving = self._seen = None
         self._learned = 0
-        self._narrow = None  # (SkinSplit, SplitNormals, base[fixed]) of the narrow cut, or None
+        self._narrow = None  # (SkinSplit, SplitNormals, base[fixed], mouth light or None) of the narrow cut
         self._last = None  # the last frame's vertices
         self._recent = collections.deque(maxlen=self.NARROW_FRAMES)  # what changed in the last changing frames
+        self._recent_light = collections.deque(maxlen=self.NARROW_FRAMES)  # and their mouth light
         self._since_narrow = self.NARROW_EVERY
         self.narrow_cuts = 0
         if not self._split_off and moving is not None:
@@ -304,7 +305,7 @@ class Renderer:
         materials = self.face_scene.materials.get("skin")
         return moving if materials is None else moving | (np.asarray(materials)[:, 3] < 0)
 
-    def _track(self, vertices: np.ndarray, fits: bool) -> bool:
+    def _track(self, vertices: np.ndarray, fits: bool, light: float) -> bool:
         """Note what changed since the last frame; once NARROW_FRAMES changing frames have been seen
         and the narrow cut (if any) does not fit this frame (`fits`), cut the skin narrow, in the
         current pose, for what changed in the last NARROW_FRAMES of them. True if it did."""
@@ -317,36 +318,42 @@ class Renderer:
         if not changed.any():
             return False
         self._recent.append(changed)
+        self._recent_light.append(light)
         if len(self._recent) < self.NARROW_FRAMES or self._since_narrow < self.NARROW_EVERY \
                 or self._moving is None or fits:
             return False
-        return self._cut_narrow(vertices, np.logical_or.reduce(self._recent))
+        steady = all(x == light for x in self._recent_light)
+        return self._cut_narrow(vertices, np.logical_or.reduce(self._recent), light if steady else None)
 
-    def _cut_narrow(self, vertices: np.ndarray, changing: np.ndarray) -> bool:
-        """Cut the skin for the `changing` vertices over a backdrop of the face in the pose `vertices`."""
+    def _cut_narrow(self, vertices: np.ndarray, changing: np.ndarray, light: float | None) -> bool:
+        """Cut the skin for the `changing` vertices over a backdrop of the face in the pose `vertices`;
+        with the mouth's light steady at `light`, the skin it lights stays in the backdrop too
+        (a frame with another light does not fit the cut), else it is redrawn every frame."""
         from .split import SplitNormals, split_skin
 
-        moving = self._with_mouth_lit(changing)
+        moving = changing if light is not None else self._with_mouth_lit(changing)
         self._since_narrow = 0
         if moving.sum() > self.NARROW_SHARE * self._with_mouth_lit(self._moving).sum():
             return False
         base = np.ascontiguousarray(vertices)
         split = split_skin(self.face.faces, self._n_vertices, moving)
         self._narrow = (split, SplitNormals(split, self.face.faces, base),
-                        np.ascontiguousarray(base[split.fixed]))
+                        np.ascontiguousarray(base[split.fixed]), light)
+        if light is not None:
+            self._draw.set_mouth_light(light)  # the backdrop's mouth is lit as this frame's
         self._draw.set_split(split, base, self._normals.area_sums(base), slot="narrow")
         self.narrow_cuts += 1
         return True
 
-    def _use_split(self, vertices: np.ndarray) -> str | None:
+    def _use_split(self, vertices: np.ndarray, light: float) -> str | None:
         """The cut this frame can be drawn with: "narrow" if only the narrow cut's set changed from
         its pose, "wide" if only vertices of the rig's moving set left their rest position
         (re-cutting with the new ones first if needed), else None (the whole skin)."""
         if self._split_off:
             return None
-        fits = self._narrow is not None and np.array_equal(np.take(vertices, self._narrow[0].fixed, axis=0),
-                                                           self._narrow[2])
-        if fits or self._track(vertices, fits):  # (a frame that fits teaches nothing new)
+        fits = self._narrow is not None and self._narrow[3] in (None, light) \
+            and np.array_equal(np.take(vertices, self._narrow[0].fixed, axis=0), self._narrow[2])
+        if fits or self._track(vertices, fits, light):  # (a frame that fits teaches nothing new)
             return "narrow"
         return "wide" if self._use_wide(vertices) else None
 
@@ -402,7 +409,8 @@ class Renderer:
             raise ValueError("vertices contain NaN or infinity")
         self._context.make_current()
         if self._draw is not None:
-            split = self._use_split(vertices)
+            light = mouth_light(self.face, vertices)
+            split = self._use_split(vertices, light)
             if split:
                 cut, normals = self._narrow[:2] if split == "narrow" else (self._split, self._split_normals)
                 drawn = np.take(vertices, cut.drawn, axis=0)
@@ -410,7 +418,7 @@ class Renderer:
             else:
                 area = self._normals.weighting == "area"
                 self._draw.upload_skin(vertices, self._normals.area_sums(vertices) if area else self._normals(vertices))
-            self._draw.set_mouth_light(mouth_light(self.face, vertices))
+            self._draw.set_mouth_light(light)
             image = self._draw.draw(split=split or False)
             self.frames_rendered += 1
             return image
