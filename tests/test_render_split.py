@@ -138,7 +138,7 @@ def test_an_open_mask_cut_keeps_its_parts_behind_the_skin(waters_dir):
 
 def test_one_part_moving_gets_a_narrow_cut_and_every_frame_stays_right(rigged):
     """One fader moving (the lip corners) over a held face: after NARROW_FRAMES frames the skin is cut
-    narrow in the current pose and a frame redraws only that part; a frame moving something else is
+    narrow in the current pose (once the frame is handed on: after_frame) and a frame redraws only that part; a frame moving something else is
     drawn with the rig's cut, and a new steady part gets a new narrow cut. The picture never changes."""
     from fas_control.render import Renderer
     from fas_control.render.split import movable_vertices
@@ -156,17 +156,20 @@ def test_one_part_moving_gets_a_narrow_cut_and_every_frame_stays_right(rigged):
         for k in range(Renderer.NARROW_FRAMES + 4):
             vertices = frame(0.1 * (k + 1))
             assert_same_picture(cut.render(vertices), whole.render(vertices))
+            cut.after_frame()
         assert cut.narrow_cuts == 1
         renderer_counts = cut.gl_object_counts()
         assert cut.narrow_share is not None and cut.narrow_share < 0.5 * cut.split_share
         opened = frame(0.9, jaw=1.5)  # the jaw too: outside the narrow part, drawn with the rig's cut
         assert_same_picture(cut.render(opened), whole.render(opened))
+        cut.after_frame()
         assert cut.narrow_cuts == 1
         for k in range(Renderer.NARROW_EVERY + Renderer.NARROW_FRAMES + 2):  # now the brows move on their own
             vertices = frame(0.9, jaw=1.5, brow=0.4 + 0.01 * k)
             picture = cut.render(vertices)
             if k % 8 == 0:
                 assert_same_picture(picture, whole.render(vertices))
+            cut.after_frame()
         assert cut.narrow_cuts == 2
         assert_same_picture(cut.render(vertices), whole.render(vertices))
         assert cut.gl_object_counts() == renderer_counts  # the old narrow cut's objects were freed

@@ -108,6 +108,8 @@ class RenderWorker:
                     self._rendering = False
                     self._cond.notify_all()
                     idle = self._job is None
+                if idle:
+                    renderer.after_frame()  # a narrow cut it planned, while nothing waits (render/renderer.py)
                 if idle and self.on_idle is not None:
                     self.on_idle()
         except BaseException as exc:

@@ -257,13 +257,15 @@ class _Mesh:
         GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, self.data.nbytes, self.data)
         GL.glBindBuffer(GL.GL_ARRAY_BUFFER, 0)
 
-    def draw(self, GL) -> None:
+    def draw(self, GL, count: int | None = None) -> None:
+        """Draw the bound index buffer's first `count` indices (all of this mesh's by default)."""
         GL.glBindVertexArray(self.vao)
         if not self.has_colors:
             GL.glVertexAttrib4f(2, 1.0, 1.0, 1.0, 1.0)  # current value of a disabled array: context state
         if not self.has_materials:
             GL.glVertexAttrib4f(3, *DEFAULT_MATERIAL)
-        GL.glDrawElements(GL.GL_TRIANGLES, self.count, GL.GL_UNSIGNED_INT, ctypes.c_void_p(0))
+        GL.glDrawElements(GL.GL_TRIANGLES, self.count if count is None else int(count), GL.GL_UNSIGNED_INT,
+                          ctypes.c_void_p(0))
 
     def delete(self, GL) -> None:
         GL.glDeleteVertexArrays(1, [self.vao])
@@ -527,6 +529,46 @@ class FaceDraw:
                 self._draw_mesh(GL, static)
             finally:
                 static.delete(GL)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
+
+    def derive_split(self, slot: str, split, vertices, from_slot: str, kept_faces) -> None:
+        """Cut the skin for `split` (a subset of `from_slot`'s cut) over a backdrop made from
+        `from_slot`'s: its backdrop plus `kept_faces` of its per-frame mesh (indices into that mesh)
+        as last uploaded, i.e. the frame just drawn with it; `vertices` seed the new per-frame mesh."""
+        GL = self.GL
+        self._delete_split(slot)
+        source, (source_fbs, _) = self._splits[from_slot]
+        colors, materials, _ = self._skin_arrays
+        pick = (lambda values: None if values is None else np.asarray(values)[split.drawn])
+        framebuffers, renderbuffers = [], []
+        drawn = np.asarray(vertices)[split.drawn]
+        mesh = _Mesh(GL, drawn, np.zeros_like(drawn), pick(colors), split.drawn_faces, dynamic=True,
+                     materials=pick(materials))
+        mesh.cull, mesh.program = self.skin.cull, self.skin.program
+        self._splits[slot] = (mesh, (framebuffers, renderbuffers))
+        backdrop = self._framebuffer(GL, self.samples, depth=True, framebuffers=framebuffers,
+                                     renderbuffers=renderbuffers)
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, source_fbs[0])
+        GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, backdrop)
+        GL.glBlitFramebuffer(0, 0, self.width, self.height, 0, 0, self.width, self.height,
+                             GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT, GL.GL_NEAREST)
+        GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, backdrop)
+        GL.glViewport(0, 0, self.width, self.height)
+        if len(kept_faces):
+            indices = np.ascontiguousarray(np.asarray(kept_faces)[cache_friendly_order(kept_faces)], dtype=np.uint32)
+            element = GL.glGenBuffers(1)
+            (GL.glEnable if source.cull else GL.glDisable)(GL.GL_CULL_FACE)
+            GL.glUseProgram(source.program)
+            GL.glBindVertexArray(source.vao)
+            try:
+                GL.glBindBuffer(GL.GL_ELEMENT_ARRAY_BUFFER, element)
+                GL.glBufferData(GL.GL_ELEMENT_ARRAY_BUFFER, indices.nbytes, indices, GL.GL_STREAM_DRAW)
+                source.draw(GL, count=indices.size)
+            finally:
+                GL.glBindBuffer(GL.GL_ELEMENT_ARRAY_BUFFER, source.buffers[1])  # the VAO's own again
+                GL.glBindVertexArray(0)
+                GL.glUseProgram(0)
+                GL.glDeleteBuffers(1, [element])
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, 0)
 
     def upload_split(self, vertices, normals, slot: str = "wide") -> None:

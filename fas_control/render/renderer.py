@@ -270,6 +270,8 @@ class Renderer:
         self._last = None  # the last frame's vertices
         self._recent = collections.deque(maxlen=self.NARROW_FRAMES)  # what changed in the last changing frames
         self._recent_light = collections.deque(maxlen=self.NARROW_FRAMES)  # and their mouth light
+        self._pending = None  # the narrow cut planned by the last frame: (its vertices, changing, light)
+        self._last_slot = None  # the cut the last frame was drawn with
         self._since_narrow = self.NARROW_EVERY
         self.narrow_cuts = 0
         if not self._split_off and moving is not None:
@@ -305,43 +307,55 @@ class Renderer:
         materials = self.face_scene.materials.get("skin")
         return moving if materials is None else moving | (np.asarray(materials)[:, 3] < 0)
 
-    def _track(self, vertices: np.ndarray, fits: bool, light: float) -> bool:
-        """Note what changed since the last frame; once NARROW_FRAMES changing frames have been seen
-        and the narrow cut (if any) does not fit this frame (`fits`), cut the skin narrow, in the
-        current pose, for what changed in the last NARROW_FRAMES of them. True if it did."""
+    def _track(self, vertices: np.ndarray, light: float) -> None:
+        """Note what changed since the last frame (one the narrow cut does not fit); once
+        NARROW_FRAMES changing frames have been seen, plan a narrow cut, in this frame's pose, for
+        what changed in the last NARROW_FRAMES of them (`after_frame` makes it)."""
         if self._last is None:
             self._last = vertices.copy()
-            return False
+            return
         changed = np.any(vertices != self._last, axis=1)
         np.copyto(self._last, vertices)
         self._since_narrow += 1
         if not changed.any():
-            return False
+            return
         self._recent.append(changed)
         self._recent_light.append(light)
         if len(self._recent) < self.NARROW_FRAMES or self._since_narrow < self.NARROW_EVERY \
-                or self._moving is None or fits:
-            return False
+                or self._moving is None:
+            return
         steady = all(x == light for x in self._recent_light)
-        return self._cut_narrow(vertices, np.logical_or.reduce(self._recent), light if steady else None)
+        self._pending = (vertices.copy(), np.logical_or.reduce(self._recent), light if steady else None)
+
+    def after_frame(self) -> bool:
+        """Make the narrow cut the last frame planned (the render thread calls this once the frame
+        is handed on and nothing waits): its backdrop is the rig's cut's plus that frame's redrawn
+        triangles outside the narrow part, so it costs about a frame's draw. True if it did."""
+        pending, self._pending = self._pending, None
+        if pending is None or self._last_slot != "wide" or self._split is None:
+            return False
+        self._check_thread()
+        self._context.make_current()
+        return self._cut_narrow(*pending)
 
     def _cut_narrow(self, vertices: np.ndarray, changing: np.ndarray, light: float | None) -> bool:
-        """Cut the skin for the `changing` vertices over a backdrop of the face in the pose `vertices`;
-        with the mouth's light steady at `light`, the skin it lights stays in the backdrop too
-        (a frame with another light does not fit the cut), else it is redrawn every frame."""
+        """Cut the skin for the `changing` vertices over a backdrop of the face in the pose `vertices`
+        (the frame just drawn with the rig's cut); with the mouth's light steady at `light`, the skin
+        it lights stays in the backdrop too (a frame with another light does not fit the cut), else
+        it is redrawn every frame."""
         from .split import SplitNormals, split_skin
 
         moving = changing if light is not None else self._with_mouth_lit(changing)
         self._since_narrow = 0
-        if moving.sum() > self.NARROW_SHARE * self._with_mouth_lit(self._moving).sum():
+        wide = self._split
+        if moving.sum() > self.NARROW_SHARE * wide.moving.sum() or (moving & ~wide.moving).any():
             return False
         base = np.ascontiguousarray(vertices)
         split = split_skin(self.face.faces, self._n_vertices, moving)
+        kept = wide.drawn_faces[~split.redrawn[np.flatnonzero(wide.redrawn)]]
         self._narrow = (split, SplitNormals(split, self.face.faces, base),
                         np.ascontiguousarray(base[split.fixed]), light)
-        if light is not None:
-            self._draw.set_mouth_light(light)  # the backdrop's mouth is lit as this frame's
-        self._draw.set_split(split, base, self._normals.area_sums(base), slot="narrow")
+        self._draw.derive_split("narrow", split, base, "wide", kept)
         self.narrow_cuts += 1
         return True
 
@@ -353,8 +367,9 @@ class Renderer:
             return None
         fits = self._narrow is not None and self._narrow[3] in (None, light) \
             and np.array_equal(np.take(vertices, self._narrow[0].fixed, axis=0), self._narrow[2])
-        if fits or self._track(vertices, fits, light):  # (a frame that fits teaches nothing new)
+        if fits:  # (a frame that fits teaches nothing new)
             return "narrow"
+        self._track(vertices, light)
         return "wide" if self._use_wide(vertices) else None
 
     def _use_wide(self, vertices: np.ndarray) -> bool:
@@ -420,6 +435,7 @@ class Renderer:
                 self._draw.upload_skin(vertices, self._normals.area_sums(vertices) if area else self._normals(vertices))
             self._draw.set_mouth_light(light)
             image = self._draw.draw(split=split or False)
+            self._last_slot = split
             self.frames_rendered += 1
             return image
         self._upload(vertices)

@@ -27,6 +27,12 @@ class SkinSplit:
     drawn_faces: np.ndarray     # (T, 3) the per-frame triangles, indices into `drawn`
     changing_faces: np.ndarray  # (C, 3) those whose shape can change, indices into `drawn`
     static_faces: np.ndarray    # (S, 3) triangles drawn once at rest, indices into the skin
+    redrawn: np.ndarray         # (F,) bool over the skin's triangles: those drawn per frame (drawn_faces, in order)
+
+
+def _any_corner(flags: np.ndarray) -> np.ndarray:
+    """(F,) bool: a triangle with at least one flagged corner, from (F, 3) corner flags (faster than any(axis=1))."""
+    return flags[:, 0] | flags[:, 1] | flags[:, 2]
 
 
 def split_skin(faces: np.ndarray, n_vertices: int, moving) -> SkinSplit:
@@ -36,17 +42,17 @@ def split_skin(faces: np.ndarray, n_vertices: int, moving) -> SkinSplit:
     faces = np.asarray(faces, dtype=np.int64)
     mask = np.zeros(n_vertices, dtype=bool)
     mask[np.asarray(moving)] = True
-    changing = mask[faces].any(axis=1)
+    changing = _any_corner(mask[faces])
     turning = np.zeros(n_vertices, dtype=bool)  # normal may change
     turning[faces[changing].ravel()] = True
-    redrawn = turning[faces].any(axis=1)
+    redrawn = _any_corner(turning[faces])
     in_drawn = np.zeros(n_vertices, dtype=bool)
     in_drawn[faces[redrawn].ravel()] = True
     drawn = np.flatnonzero(in_drawn)
     compact = np.full(n_vertices, -1, dtype=np.int64)
     compact[drawn] = np.arange(len(drawn))
     return SkinSplit(mask, np.flatnonzero(~mask), drawn, compact[faces[redrawn]], compact[faces[changing]],
-                     faces[~redrawn])
+                     faces[~redrawn], redrawn)
 
 
 def movable_vertices(deformer) -> np.ndarray:
@@ -81,7 +87,7 @@ class SplitNormals:
         compact[split.drawn] = np.arange(len(split.drawn))
         # the still triangles round a drawn vertex (only those add to its normal): their cross products, summed
         ring = compact[faces]
-        ring_faces = faces[~split.moving[faces].any(axis=1) & (ring >= 0).any(axis=1)]
+        ring_faces = faces[~_any_corner(split.moving[faces]) & _any_corner(ring >= 0)]
         p0, p1, p2 = (rest[ring_faces[:, k]] for k in range(3))
         cross = np.cross(p1 - p0, p2 - p0)
         corners = compact[ring_faces].ravel()
