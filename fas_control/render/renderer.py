@@ -192,7 +192,8 @@ class Renderer:
     drawn whole, and the set grows to include it (split.py). While the changes from frame to frame
     stay inside a small part of that set (one fader moving), the skin is also cut narrow: the
     backdrop then holds the whole face in the current pose but that part, and a frame that changes
-    only it redraws only it (`narrow_share`); any other frame uses the rig's cut as before.
+    only it redraws only it (`narrow_share`); any other frame uses the rig's cut as before. The
+    narrow cut is made by `after_frame()`, which the owner calls once a frame is handed on.
     """
 
     MAX_SPLITS = 16  # re-cuts of the skin (a new vertex moved) before it is drawn whole for good
