@@ -210,14 +210,12 @@ def _quintic_fall(lam, t0, t1, v0, d0, c0):
 
 
 def sheet(points, attachment, insertion, length, width, strength=1.0,
-          a=1.0, unit=1.0, variant="smooth", margin=0.1, peak_blend=0.0, margin_second=None):
+          a=1.0, unit=1.0, variant="smooth", margin=0.1, peak_blend=0.0):
     """Sheet muscle (eqs 10-15): points in the rectangle move toward the attachment line.
 
     Smooth: C2 taper at the lateral edges, C1 Hermite joins at both ends of the zone (lambda = 0
     and lambda = delta), each running SHEET_END_BLEND past the end. peak_blend b > 0 (smooth only):
     from lambda = 1 - b to the zone's end the fall is one C2 quintic (no curvature step at the peak).
-    margin_second (smooth only, default: margin): the taper at the edge on the side of the second
-    attachment/insertion point; `margin` then tapers the first one's edge (each up to 2 half widths).
     """
     _check_variant(variant)
     attachment = np.asarray(attachment, dtype=np.float64)
@@ -229,8 +227,7 @@ def sheet(points, attachment, insertion, length, width, strength=1.0,
     across = _unit(across - (across @ u) * u)
     rel = np.asarray(points, dtype=np.float64) - a_c
     q = rel @ u                                     # eqs 14-15: projection on the axis
-    signed = rel @ across                           # toward the second attachment point
-    lateral = np.abs(signed)
+    lateral = np.abs(rel @ across)
     lam = q / l                                     # eq 12
     delta = float(length) / l                       # eq 13
     n = float(strength)
@@ -254,10 +251,7 @@ def sheet(points, attachment, insertion, length, width, strength=1.0,
             v0, d0 = np.cos(ph), np.sin(ph) * (np.pi / 2) * g1
             c0 = (np.pi / 2) * (-np.cos(ph) * (np.pi / 2) * g1 * g1 + np.sin(ph) * g2)
             D = np.where(lam > t0, _quintic_fall(lam, t0, t1, v0, d0, c0), D)
-        if margin_second is None:
-            D = D * smootherstep((half - lateral) / (margin * half))
-        else:  # two tapers, each C2, their product C2; equal margins <= 1 give the line above
-            D = D * smootherstep((half + signed) / (margin * half)) * smootherstep((half - signed) / (margin_second * half))
+        D = D * smootherstep((half - lateral) / (margin * half))
         inside = (lam > -e) & (lam < delta + max(e_far, 0.0)) & (lateral < half)
     normal = np.cross(u, across)
     D = np.where(inside, D * depth_fade(rel @ normal, DEPTH_REACH * half, variant), 0.0)

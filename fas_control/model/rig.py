@@ -27,7 +27,7 @@ _REQUIRED = {
 }
 _OPTIONAL = {
     "linear": {},
-    "sheet": {"strength": 1.0, "peak_blend": 0.0, "margin_second": None},
+    "sheet": {"strength": 1.0, "peak_blend": 0.0},
     "sphincter_mouth": {"normal": (0.0, 0.0, 1.0)},
     "sphincter_eye": {"normal": (0.0, 0.0, 1.0)},
     "eyelid": {"centre": None, "axis": (1.0, 0.0, 0.0), "forward": (0.0, 0.0, 1.0), "direction": "close",
@@ -332,9 +332,6 @@ def _muscle(raw, index, lines: _Lines, check: _Checker, seen: set):
         if get("peak_blend") is not None:  # lambda units: the C2 fall starts at 1 - peak_blend
             params["peak_blend"] = check.number(get("peak_blend"), at("peak_blend"), where("peak_blend"),
                                                 low=0, high=1.0, high_open=True)
-        if get("margin_second") is not None:  # half widths: the taper at the second point's edge
-            params["margin_second"] = check.number(get("margin_second"), at("margin_second"), where("margin_second"),
-                                                   low=0, high=2.0, low_open=True)
         att, ins = params.get("attachment"), params.get("insertion")
         if (att and ins and None not in att + ins and params.get("length")
                 and all(p.landmark is None for p in att + ins)):
