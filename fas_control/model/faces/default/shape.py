@@ -30,6 +30,7 @@ EYE_BAND = 1.0  # rows within this distance of the seam follow the lid curves
 EYEBALL_RADIUS = 1.15
 LID_GAP = 0.05  # the lids lie this far outside the eyeball sphere
 INNER_TAPER, INNER_TAPER_LOWER, INNER_TAPER_WIDTH = 0.7, 0.7, 0.8  # upper, lower amount; over this much t
+LID_HUG_FADE = 0.25  # r2 (squared distance inside the lid sphere's silhouette) over which the hug fades in
 IRIS_CENTRE_V = 2.47  # the iris (radius 0.2 x the eye width) centre: the upper lid crosses its top
 
 # Mouth opening: a slit between the corners, lips nearly touching at rest.
@@ -432,7 +433,9 @@ def feature_height(u, v, x, y, z):
     corner_u = np.where(t < 0, EYE_INNER_U, EYE_OUTER_U)
     to_corner = np.hypot(au - corner_u, v - seam)
     opening = np.where(inside, np.maximum(to_edge, 0.0), to_corner)
-    hug = (1.0 - smoothstep(opening / 0.35)) * (r2 > 0)
+    # the hug fades (C1) to 0 at the sphere's silhouette (r2 = 0) instead of stopping there: a cut at
+    # r2 = 0 left a 0.3-0.5 cliff in the skin beside the inner corner (a position jump at x ~ 0.8)
+    hug = (1.0 - smoothstep(opening / 0.35)) * smoothstep(r2 / LID_HUG_FADE)
     h = h + hug * (lid - h)
 
     # lid margins: the edge rolls back onto the eyeball, a rim the thickness of the lid
