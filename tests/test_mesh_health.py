@@ -93,6 +93,7 @@ def test_brought_down_creases_stay_down(default_rows):
 
 CREASE_CEILINGS.update({"AU16": 25.5, "AU17": 9.5, "AU23": 9.0, "AU24": 15.0, "AU25": 9.5, "AU26": 18.5, "AU27": 33.5, "surprise": 18.5})  # mouth branch (read at import, before the test runs)
 CREASE_CEILINGS.update({"AU16": 13.0, "disgust": 14.5, "AU20": 7.5})  # lips2 branch (AU20: cr3-mouth)
+CREASE_CEILINGS.update({"AU1": 16.5, "AU4": 11.0, "sadness": 15.0, "fear": 13.0, "anger": 11.0})  # cr4-brow
 
 
 # The seams issue 10 names, each driven as hard as the old AUs drove it.
