@@ -89,6 +89,7 @@ def test_a_take_runs_at_the_show_priority_and_gives_it_back(tmp_path, monkeypatc
     reader, spy, loop = Reader(), Spy(), {}
     session = LiveSession(pipeline, {"box": reader}, fps=60, outputs=[spy], size=(64, 64),
                           frame_taps=[lambda k, t, v: loop.setdefault("nice", nice_of(threading.get_native_id()))])
+    own = nice_of(threading.get_native_id())  # whatever this test process runs at (CI may run it niced)
     bystander = threading.Thread(target=lambda: time.sleep(3.0))  # a thread started before, e.g. the stage's
     bystander.start()
     caller = {}
@@ -105,8 +106,8 @@ def test_a_take_runs_at_the_show_priority_and_gives_it_back(tmp_path, monkeypatc
     assert spy.render_nice == SHOW_NICE
     raster = [n for name, n in spy.threads.values() if name.startswith("llvmpipe")]
     assert raster and all(n == SHOW_NICE for n in raster), spy.threads  # Mesa's threads inherit it
-    assert spy.threads[bystander.native_id][1] == 0
-    assert caller["before"] == caller["after"] == 0
+    assert spy.threads[bystander.native_id][1] == own
+    assert caller["before"] == caller["after"] == own
     bystander.join()
 
 
@@ -123,6 +124,6 @@ def test_off_by_environment_and_never_lowered(monkeypatch):
     t = threading.Thread(target=run)
     t.start()
     t.join()
-    assert result["off"] == (None, 0)
+    assert result["off"] == (None, nice_of(threading.get_native_id()))
     if can_raise():
         assert result["ahead"] == (None, SHOW_NICE - 2)
