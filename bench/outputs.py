@@ -45,8 +45,14 @@ max_accel = 1000000000
 
 
 def _raised_priority() -> None:
-    """In the twin's process: a real controller has its own CPU, so the twin should not wait for ours
-    (nice -10 where allowed, else as it is)."""
+    """In the twin's process: a real controller has its own CPU, so the twin should not wait for ours.
+    SCHED_FIFO above every thread of ours where allowed (at nice -10 it still waited up to 8 ms for a
+    core while llvmpipe rasterised: that is the twin's wake-up, not when our bytes left), else nice -10."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(TWIN_RT_PRIORITY))
+        return
+    except (OSError, AttributeError):
+        pass
     try:
         os.setpriority(os.PRIO_PROCESS, 0, TWIN_NICE)
     except OSError:
@@ -54,6 +60,14 @@ def _raised_priority() -> None:
 
 
 TWIN_NICE = -10
+TWIN_RT_PRIORITY = 20  # above the servo thread (10) and the readers (9)
+
+
+def _priority_of(pid: int) -> str:
+    """`SCHED_FIFO 20` or `nice -10`: how a process runs."""
+    if hasattr(os, "sched_getscheduler") and os.sched_getscheduler(pid) == os.SCHED_FIFO:
+        return f"SCHED_FIFO {os.sched_getparam(pid).sched_priority}"
+    return f"nice {os.getpriority(os.PRIO_PROCESS, pid)}"
 
 
 class ChildTwin:
@@ -71,7 +85,7 @@ class ChildTwin:
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                      preexec_fn=_raised_priority)
         self.path = self.proc.stdout.readline().strip()
-        self.nice = os.getpriority(os.PRIO_PROCESS, self.proc.pid)
+        self.priority = _priority_of(self.proc.pid)
 
     def finish(self) -> list[tuple[int, int, int]]:
         import json
@@ -190,7 +204,7 @@ def live_run(seconds: float, size: int) -> dict:
             lat.append(moved - t)
     late = np.array(session.servo_lateness_ns[lateness_from:])
     return {"lat": np.array(lat), "steps": len(steps), "late": late, "fps": stats["fps"],
-            "frames_rendered": stats["frames_rendered"], "twin_nice": twin.nice,
+            "frames_rendered": stats["frames_rendered"], "twin_priority": twin.priority,
             "servo_raised": bool(getattr(getattr(session, "_servo", None), "raised", False))}
 
 
@@ -219,8 +233,8 @@ def main(argv=None) -> int:
     ]
     print(f"\nlive loop at 60 fps rendering {args.size}x{args.size} ({live['fps']:.1f} fps, "
           f"{live['frames_rendered']} frames), {live['steps']} steps, {len(lat)} measured; "
-          f"{len(late)} servo frames. Baseline: bare pyserial write into the same twin (twin at nice "
-          f"{live['twin_nice']}, servo thread raised: {live['servo_raised']}).")
+          f"{len(late)} servo frames. Baseline: bare pyserial write into the same twin (twin at "
+          f"{live['twin_priority']}, servo thread raised: {live['servo_raised']}).")
     print(f"{'figure':52s} {'measured':>9s} {'baseline':>9s} {'ratio':>7s} {'target':>8s} {'met':>4s}")
     for name, m, b, target, met in rows:
         ratio = m / b if b and np.isfinite(b) and np.isfinite(m) else float("nan")

@@ -188,10 +188,10 @@ class LiveSession:
         self._servo.wake()
         if self._servo.priority and threading.get_ident() not in self._raised \
                 and threading.current_thread() is not threading.main_thread():  # a reader's own thread
-            from .servo import raise_priority
+            from .servo import raise_reader_priority
 
             self._raised.add(threading.get_ident())
-            raise_priority()
+            raise_reader_priority()
 
     def _servo_events(self) -> None:
         """On the servo thread: apply what arrived and step the actuators at once."""

@@ -14,17 +14,25 @@ import time
 log = logging.getLogger("fas_control.live")
 OUTPUT_NICE = -10  # the servo thread asks for this nice value; without the right to, it keeps its own
 OUTPUT_RT_PRIORITY = 10  # or, where allowed, this SCHED_FIFO priority (as JACK's clients run): it preempts the renderer
+READER_RT_PRIORITY = 9  # the input readers' threads, with actuators: just below the servo thread they wake
 
 
-def raise_priority(nice: int = OUTPUT_NICE, realtime: bool = False) -> bool:
-    """Give the calling thread a higher CPU priority where the system allows it: SCHED_FIFO when
-    `realtime` (unless FAS_CONTROL_RT=0), else (or without the right to) a lower nice value."""
+def raise_priority(nice: int = OUTPUT_NICE, realtime: bool = False, rt_priority: int = OUTPUT_RT_PRIORITY) -> bool:
+    """Give the calling thread a higher CPU priority where the system allows it: SCHED_FIFO at
+    `rt_priority` when `realtime` (unless FAS_CONTROL_RT=0), else (or without the right to) a lower
+    nice value. A thread that already runs real-time (a JACK client's) keeps its own policy.
+
+    Why real-time: on a busy machine (llvmpipe's raster threads on every core), a woken thread at
+    nice -10 still waited up to 4-8 ms for a core (EEVDF lets the running task finish its slice,
+    seen at the next 4 ms tick); a SCHED_FIFO thread gets one at once."""
     if not hasattr(os, "setpriority"):
         return False
     tid = threading.get_native_id()
+    if hasattr(os, "sched_getscheduler") and os.sched_getscheduler(tid) in (os.SCHED_FIFO, os.SCHED_RR):
+        return True
     if realtime and os.environ.get("FAS_CONTROL_RT", "1") != "0" and hasattr(os, "sched_setscheduler"):
         try:  # a real-time thread that only ever runs for a few hundred microseconds at a time
-            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(OUTPUT_RT_PRIORITY))
+            os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(rt_priority))
             return True
         except OSError:  # no CAP_SYS_NICE / RLIMIT_RTPRIO: try a nice value instead
             pass
@@ -34,6 +42,13 @@ def raise_priority(nice: int = OUTPUT_NICE, realtime: bool = False) -> bool:
         return True
     except OSError:  # no CAP_SYS_NICE and no RLIMIT_NICE for it: normal priority
         return False
+
+
+def raise_reader_priority() -> bool:
+    """An input reader's thread, with actuators (input to servo command is one path): SCHED_FIFO
+    just below the servo thread where allowed, else nice -10. Its work per wake is short: a read, a
+    parse, an emit; a flood of events is bounded by the device's own rate."""
+    return raise_priority(realtime=True, rt_priority=READER_RT_PRIORITY)
 
 
 class ServoThread:
