@@ -5,7 +5,9 @@ Every figure is printed next to a baseline measured in the same run, as a ratio:
   writes a step change until the Maestro twin (a real pty, sim/maestro_box.py) has read the first
   servo command that moved because of it, through the real SerialReader, mapping, AU resolver,
   actuator bank and LiveSession at 60 fps while the face renders at 512x512 (so rendering competes);
-  vs a bare pyserial write of a Set Target into the same twin (write -> twin read), in the same run;
+  vs a bare pyserial write of a Set Target into the same twin (write -> twin read), in the same run,
+  on the idle machine and (a child process beside the live run) under the same render load; and
+  input write -> our write() returned (the command left the program) vs a bare write()'s own time;
 - servo frame lateness (sent - its 50 Hz grid time) p50/p99/max and the frame interval's standard
   deviation; vs a bare Python thread that sleeps to the same grid and does a pyserial write.
 Targets: command latency p99 under 2 ms; servo frames at a steady 50 Hz.
@@ -101,24 +103,25 @@ def ms(a, q):
     return float(np.percentile(a, q) / 1e6) if len(a) else float("nan")
 
 
-def bare_write_latency(n: int) -> np.ndarray:
-    """pyserial write of one Set Target -> the twin has read it (ns)."""
+def bare_write_latency(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """pyserial write of one Set Target -> the twin has read it, and -> write() returned (ns)."""
     import serial
 
     from fas_control.outputs.maestro import encode_targets
 
     twin = ChildTwin()
     port = serial.Serial(twin.path, 115200, timeout=0.2)
-    sent = []
+    sent, returned = [], []
     for i in range(n):
         t = time.monotonic_ns()
         port.write(encode_targets([1], [4000 + i]))
+        returned.append(time.monotonic_ns() - t)
         sent.append(t)
         time.sleep(np.random.default_rng(i).uniform(0.004, 0.012))
     time.sleep(0.2)
     port.close()
     got = {value: t for t, ch, value in twin.finish() if ch == 1}
-    return np.array([got[4000 + i] - t for i, t in enumerate(sent) if 4000 + i in got])
+    return np.array([got[4000 + i] - t for i, t in enumerate(sent) if 4000 + i in got]), np.array(returned)
 
 
 def bare_grid(seconds: float, rate: float = 50.0) -> tuple[np.ndarray, np.ndarray]:
@@ -145,6 +148,84 @@ def bare_grid(seconds: float, rate: float = 50.0) -> tuple[np.ndarray, np.ndarra
     return np.array(late), np.diff(sent)
 
 
+def first_moves(steps, commands) -> np.ndarray:
+    """For each step time: ns until the first command (t, value) after it whose value moved, before the next step."""
+    import bisect
+
+    times = [t for t, _ in commands]
+    lat = []
+    for n, t in enumerate(steps):
+        end_t = steps[n + 1] if n + 1 < len(steps) else float("inf")
+        i = bisect.bisect_right(times, t)
+        prior = commands[i - 1][1] if i else None
+        moved = next((ct for ct, v in commands[i:] if ct < end_t and v != prior), None)
+        if moved is not None:
+            lat.append(moved - t)
+    return np.array(lat)
+
+
+def record_writes(port, channel: int = 0) -> list:
+    """Wrap a pyserial port's write: [(ns when write() returned, target)] of `channel`'s Set Targets,
+    i.e. when the command left the program (handed to the kernel's serial driver)."""
+    from sim.maestro_box import MaestroDecoder
+
+    decoder, written, write = MaestroDecoder(), [], port.write
+
+    def recorded(data):
+        n = write(data)
+        t = time.monotonic_ns()
+        written.extend((t, c.value) for c in decoder.feed(bytes(data)) if c.name == "target" and c.channel == channel)
+        return n
+
+    port.write = recorded
+    return written
+
+
+def bare_writer_child(path: str, seconds: float) -> None:
+    """`--bare-writer PATH SECONDS` (a child process, beside the live run): bare pyserial writes of a
+    Set Target into its own twin at the servo thread's priority, so the baseline feels the same
+    render load as the live run, without our interpreter; prints the send times as JSON."""
+    import json
+
+    import serial
+
+    from fas_control.live.servo import raise_priority
+    from fas_control.outputs.maestro import encode_targets
+
+    raise_priority(realtime=True)
+    port = serial.Serial(path, 115200, timeout=0.2)
+    rng = np.random.default_rng(5)
+    sent = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        t = time.monotonic_ns()
+        port.write(encode_targets([1], [4000 + len(sent)]))
+        sent.append(t)
+        time.sleep(rng.uniform(0.004, 0.012))
+    port.close()
+    print(json.dumps(sent), flush=True)
+
+
+class LoadedBaseline:
+    """The bare write run in a child process while the live run renders (the same load as the live run)."""
+
+    def __init__(self, seconds: float):
+        import subprocess
+
+        self.twin = ChildTwin()
+        self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--bare-writer", self.twin.path,
+                                      str(seconds)], stdout=subprocess.PIPE, text=True)
+
+    def finish(self) -> np.ndarray:
+        import json
+
+        sent = json.loads(self.proc.stdout.readline() or "[]")
+        self.proc.wait(10)
+        time.sleep(0.2)
+        got = {value: t for t, ch, value in self.twin.finish() if ch == 1}
+        return np.array([got[4000 + i] - t for i, t in enumerate(sent) if 4000 + i in got])
+
+
 def live_run(seconds: float, size: int) -> dict:
     from fas_control.live import LiveSession
     from fas_control.live.setup import open_readers
@@ -163,6 +244,7 @@ def live_run(seconds: float, size: int) -> dict:
         warnings.simplefilter("ignore")
         pipeline = Pipeline.build("default", mapping_path=mapping)
     bank = open_bank(folder / "act.toml", pipeline)
+    written = record_writes(bank.controllers[0].transport.port)
     readers = open_readers({"box": f"serial:{box.path}?protocol=text"})
     session = LiveSession(pipeline, readers, fps=60, actuators=[bank], arm=True, render=True, size=(size, size))
     out = {}
@@ -172,6 +254,7 @@ def live_run(seconds: float, size: int) -> dict:
     while readers["box"].status().state != "connected" and time.monotonic() < end:
         time.sleep(0.01)
     time.sleep(1.0)
+    loaded = LoadedBaseline(seconds)
     rng = np.random.default_rng(3)
     steps = []  # (write ns, index of the first twin command after it)
     end = time.monotonic() + seconds
@@ -191,19 +274,11 @@ def live_run(seconds: float, size: int) -> dict:
     thread.join(30)
     box.close()
     commands = [(t, v) for t, ch, v in twin.finish() if ch == 0]
-    times = [t for t, _ in commands]
-    lat = []
-    import bisect
-
-    for n, t in enumerate(steps):
-        end_t = steps[n + 1] if n + 1 < len(steps) else float("inf")
-        i = bisect.bisect_right(times, t)
-        prior = commands[i - 1][1] if i else None
-        moved = next((ct for ct, v in commands[i:] if ct < end_t and v != prior), None)
-        if moved is not None:
-            lat.append(moved - t)
+    lat = first_moves(steps, commands)
+    left = first_moves(steps, list(written))
+    loaded_bare = loaded.finish()
     late = np.array(session.servo_lateness_ns[lateness_from:])
-    return {"lat": np.array(lat), "steps": len(steps), "late": late, "fps": stats["fps"],
+    return {"lat": lat, "left": left, "loaded_bare": loaded_bare, "steps": len(steps), "late": late, "fps": stats["fps"],
             "frames_rendered": stats["frames_rendered"], "twin_priority": twin.priority,
             "servo_raised": bool(getattr(getattr(session, "_servo", None), "raised", False))}
 
@@ -213,17 +288,25 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--seconds", type=float, default=None)
     parser.add_argument("--size", type=int, default=512)
+    parser.add_argument("--bare-writer", nargs=2, metavar=("PATH", "SECONDS"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.bare_writer:
+        bare_writer_child(args.bare_writer[0], float(args.bare_writer[1]))
+        return 0
     seconds = args.seconds or (3.0 if args.quick else 10.0)
     print(f"bench/outputs.py: {os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.2f}", flush=True)
-    bare = bare_write_latency(100 if args.quick else 400)
+    bare, bare_returned = bare_write_latency(100 if args.quick else 400)
     grid_late, grid_iv = bare_grid(min(seconds, 5.0))
     live = live_run(seconds, args.size)
-    lat, late = live["lat"], live["late"]
+    lat, late, left, loaded = live["lat"], live["late"], live["left"], live["loaded_bare"]
     iv = np.diff(np.arange(len(late)) * 20e6 + late) if len(late) > 1 else np.array([])
     rows = [
         ("command latency p50 (ms), input write -> twin read", ms(lat, 50), ms(bare, 50), "-", None),
         ("command latency p99 (ms)", ms(lat, 99), ms(bare, 99), "< 2 ms", ms(lat, 99) < 2.0),
+        ("  same, baseline: a bare write while rendering, p50", ms(lat, 50), ms(loaded, 50), "-", None),
+        ("  same, baseline: a bare write while rendering, p99", ms(lat, 99), ms(loaded, 99), "-", None),
+        ("command left (write() returned) p50 (ms)", ms(left, 50), ms(bare_returned, 50), "-", None),
+        ("command left (write() returned) p99 (ms)", ms(left, 99), ms(bare_returned, 99), "< 2 ms", ms(left, 99) < 2.0),
         ("servo frame lateness p50 (ms)", ms(late, 50), ms(grid_late, 50), "-", None),
         ("servo frame lateness p99 (ms)", ms(late, 99), ms(grid_late, 99), "-", None),
         ("servo frame lateness max (ms)", float(late.max() / 1e6) if len(late) else float("nan"),
@@ -235,6 +318,9 @@ def main(argv=None) -> int:
           f"{live['frames_rendered']} frames), {live['steps']} steps, {len(lat)} measured; "
           f"{len(late)} servo frames. Baseline: bare pyserial write into the same twin (twin at "
           f"{live['twin_priority']}, servo thread raised: {live['servo_raised']}).")
+    print("Twin read = a real pty: the kernel hands the bytes on in a worker thread (flush_to_ldisc) that "
+          "waits for a core like any task;\na USB Maestro has no such hop on the way out. 'Left' = our write() "
+          "returned (baseline: a bare write()'s own time).")
     print(f"{'figure':52s} {'measured':>9s} {'baseline':>9s} {'ratio':>7s} {'target':>8s} {'met':>4s}")
     for name, m, b, target, met in rows:
         ratio = m / b if b and np.isfinite(b) and np.isfinite(m) else float("nan")
