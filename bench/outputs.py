@@ -164,21 +164,18 @@ def first_moves(steps, commands) -> np.ndarray:
     return np.array(lat)
 
 
-def record_writes(port, channel: int = 0) -> list:
-    """Wrap a pyserial port's write: [(ns when write() returned, target)] of `channel`'s Set Targets,
-    i.e. when the command left the program (handed to the kernel's serial driver)."""
-    from sim.maestro_box import MaestroDecoder
+def record_sends(transport, channel: int = 0) -> list:
+    """Wrap a transport's send: [(ns when it returned, target)] for `channel`, i.e. when the command
+    left the program (written to the kernel's serial driver)."""
+    sent, send = [], transport.send
 
-    decoder, written, write = MaestroDecoder(), [], port.write
-
-    def recorded(data):
-        n = write(data)
+    def recorded(channels, values):
+        send(channels, values)
         t = time.monotonic_ns()
-        written.extend((t, c.value) for c in decoder.feed(bytes(data)) if c.name == "target" and c.channel == channel)
-        return n
+        sent.extend((t, int(v)) for c, v in zip(channels, values) if c == channel)
 
-    port.write = recorded
-    return written
+    transport.send = recorded
+    return sent
 
 
 def bare_writer_child(path: str, seconds: float) -> None:
@@ -244,7 +241,7 @@ def live_run(seconds: float, size: int) -> dict:
         warnings.simplefilter("ignore")
         pipeline = Pipeline.build("default", mapping_path=mapping)
     bank = open_bank(folder / "act.toml", pipeline)
-    written = record_writes(bank.controllers[0].transport.port)
+    written = record_sends(bank.controllers[0].transport)
     readers = open_readers({"box": f"serial:{box.path}?protocol=text"})
     session = LiveSession(pipeline, readers, fps=60, actuators=[bank], arm=True, render=True, size=(size, size))
     out = {}

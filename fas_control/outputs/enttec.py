@@ -6,6 +6,7 @@ from fas_control.errors import FasError
 from .base import ControllerMissing
 
 from .dmx import Universe, options
+from .serial_write import write_now
 
 START, END, SEND_DMX = 0x7E, 0xE7, 6
 
@@ -34,7 +35,7 @@ class Transport:
             raise ControllerMissing(f"dmx:{path}: cannot open: {exc}") from None
 
     def send(self, channels, values) -> None:
-        self.port.write(dmx_packet(self.universe.update(channels, values)))
+        write_now(self.port, dmx_packet(self.universe.update(channels, values)))
 
     def close(self) -> None:
         self.port.close()

@@ -12,6 +12,7 @@ import numpy as np
 from fas_control.errors import FasError
 
 from .base import ControllerMissing
+from .serial_write import write_now
 
 SET_TARGET, SET_SPEED, SET_ACCEL, SET_MULTI, GET_POSITION, GET_ERRORS = 0x84, 0x87, 0x89, 0x9F, 0x90, 0xA1
 ERROR_NAMES = ("serial signal error", "serial overrun error", "serial buffer full", "serial CRC error",
@@ -108,8 +109,8 @@ class Transport:
         return command(cmd, data, self.options["protocol"], self.options["device"])
 
     def send(self, channels, quarter_us) -> None:
-        self.port.write(encode_targets(channels, quarter_us, self.options["protocol"], self.options["device"],
-                                       self.options["multi"]))
+        write_now(self.port, encode_targets(channels, quarter_us, self.options["protocol"], self.options["device"],
+                                            self.options["multi"]))
 
     def get_position(self, channel: int) -> int:
         """The servo's current position (quarter-µs) as the controller reports it."""

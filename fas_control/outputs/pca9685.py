@@ -7,6 +7,7 @@ from fas_control.errors import FasError
 from .base import ControllerMissing
 
 from .dmx import options
+from .serial_write import write_now
 
 MAX_CHANNELS = 16
 
@@ -36,7 +37,7 @@ class Transport:
         self.port.write(b"\x00")  # a delimiter first: the sketch resynchronises on it
 
     def send(self, channels, quarter_us) -> None:
-        self.port.write(servo_frame(self.seq, channels, quarter_us))
+        write_now(self.port, servo_frame(self.seq, channels, quarter_us))
         self.seq = (self.seq + 1) & 0xFF
 
     def close(self) -> None:
