@@ -63,7 +63,6 @@ class LiveSession:
         self._early: list[ControlEvent] = []  # applied on arrival (actuators), not yet shown in a frame
         self._driver = None
         self._servo = None  # the servo thread (live/servo.py), with actuators
-        self._raised: set[int] = set()  # reader threads given the servo thread's priority
         self._lock = threading.RLock()  # the pipeline, the take log and the actuators: one thread at a time
         self._frame_wake = threading.Event()  # input to show, the renderer went idle, or stop
         self._lost_since: int | None = None
@@ -178,23 +177,17 @@ class LiveSession:
             self._frame_wake.wait(min(until - now, 50_000_000) / 1e9)
 
     def _emit(self, event: ControlEvent) -> None:
-        """The readers' callback (any thread): buffer the event and wake whoever applies it. With
-        actuators, a reader's thread gets the servo thread's raised priority at its first event
-        (input to servo command is one path: a reader left waiting for a core holds it all up)."""
+        """The readers' callback (any thread): buffer the event and hand it on. With actuators the
+        servo side takes it (live/servo.py `on_event`): a reader's real-time thread steps the
+        actuators itself, others wake the servo thread."""
         self._buffer.put(event)
         if self._servo is None:
             self._frame_wake.set()
             return
-        self._servo.wake()
-        if self._servo.priority and threading.get_ident() not in self._raised \
-                and threading.current_thread() is not threading.main_thread():  # a reader's own thread
-            from .servo import raise_reader_priority
-
-            self._raised.add(threading.get_ident())
-            raise_reader_priority()
+        self._servo.on_event()
 
     def _servo_events(self) -> None:
-        """On the servo thread: apply what arrived and step the actuators at once."""
+        """On the servo thread (or a reader's real-time thread): apply what arrived and step the actuators at once."""
         if not self._buffer:
             return
         with self._lock:

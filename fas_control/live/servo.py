@@ -1,9 +1,10 @@
 """The servo thread: actuator commands at input events and on their own steady grid, never behind a frame.
 
-It wakes on every input event, applies what arrived (under the session's lock, so the take log keeps
-the order a replay needs) and steps the actuators at once; between events it sends servo frames on
-the bank's grid (default 50 Hz). The frame loop and the render thread never hold it up for longer
-than their short sections under the lock."""
+An input event is applied (under the session's lock, so the take log keeps the order a replay needs)
+and the actuators stepped at once: on the reader's own thread where that thread runs real-time (one
+hand-over of the interpreter lock fewer), else on the servo thread, which it wakes. Between events
+the servo thread sends servo frames on the bank's grid (default 50 Hz). The frame loop and the
+render thread never hold it up for longer than their short sections under the lock."""
 from __future__ import annotations
 
 import logging
@@ -44,6 +45,20 @@ def raise_priority(nice: int = OUTPUT_NICE, realtime: bool = False, rt_priority:
         return False
 
 
+def runs_realtime() -> bool:
+    """Whether the calling thread runs SCHED_FIFO or SCHED_RR."""
+    if not hasattr(os, "sched_getscheduler"):
+        return False
+    return os.sched_getscheduler(threading.get_native_id()) in (os.SCHED_FIFO, os.SCHED_RR)
+
+
+def is_reader_thread() -> bool:
+    """A device reader's own thread (`reader:ALIAS`) or one a C library started and calls us on (a MIDI
+    stack's callback thread), not a Python thread with other work (the stage's event loop)."""
+    thread = threading.current_thread()
+    return thread.name.startswith("reader:") or isinstance(thread, getattr(threading, "_DummyThread", ()))
+
+
 def raise_reader_priority() -> bool:
     """An input reader's thread, with actuators (input to servo command is one path): SCHED_FIFO
     just below the servo thread where allowed, else nice -10. Its work per wake is short: a read, a
@@ -63,6 +78,7 @@ class ServoThread:
         self._wake = threading.Event()
         self._thread = threading.Thread(target=self._run, name="fas-servo", daemon=True)
         self._failures: set[str] = set()
+        self._steps_here: dict[int, bool] = {}  # thread ident -> it steps the actuators itself (on_event)
 
     def start(self, t0: int) -> None:
         self.next_tick = t0 + self.period_ns
@@ -71,6 +87,37 @@ class ServoThread:
     def wake(self) -> None:
         """An input event arrived (any thread)."""
         self._wake.set()
+
+    def on_event(self) -> None:
+        """An input event was buffered (the readers' thread): step the actuators here if this thread
+        runs real-time by our doing, else wake the servo thread. A reader's thread is raised at its
+        first event (SCHED_FIFO 9 where allowed); a thread already real-time (JACK's) only wakes us."""
+        here = self._steps_here.get(threading.get_ident())
+        if here is None:
+            here = self._steps_here[threading.get_ident()] = self._adopt_thread()
+        if here and self._thread.is_alive() and not self._stop.is_set():
+            try:
+                self.session._servo_events()
+            except Exception as exc:  # noqa: BLE001 - a reader never stops because of an actuator
+                self._failed(exc)
+        else:
+            self._wake.set()
+
+    def _adopt_thread(self) -> bool:
+        if not self.priority or threading.current_thread() is threading.main_thread():
+            return False
+        if not is_reader_thread():
+            raise_priority()  # e.g. the stage's event loop: nice -10, no real-time
+            return False
+        already = runs_realtime()
+        raise_reader_priority()
+        return not already and runs_realtime()
+
+    def _failed(self, exc: BaseException) -> None:
+        message = f"{type(exc).__name__}: {exc}"
+        if message not in self._failures:
+            self._failures.add(message)
+            log.error("servo thread: %s (the actuators go on)", message)
 
     def _run(self) -> None:
         if self.priority:
@@ -88,10 +135,7 @@ class ServoThread:
                 session._servo_events()
                 self._wake.wait((self.next_tick - now) / 1e9)
             except Exception as exc:  # noqa: BLE001 - the servos keep their grid whatever one step did
-                message = f"{type(exc).__name__}: {exc}"
-                if message not in self._failures:
-                    self._failures.add(message)
-                    log.error("servo thread: %s (the actuators go on)", message)
+                self._failed(exc)
 
     def stop(self, timeout: float = 5.0) -> None:
         self._stop.set()
