@@ -101,3 +101,98 @@ def test_fas_control_rt_0_keeps_readers_off_realtime(monkeypatch):
     monkeypatch.setenv("FAS_CONTROL_RT", "0")
     out = _policy_in_thread(raise_reader_priority)
     assert out["policy"] == os.SCHED_OTHER
+
+
+class RecordingSession:
+    """Stands in for LiveSession on the servo side: records which thread applied the events."""
+
+    def __init__(self, fail: bool = False):
+        self.applied_on: list[str] = []
+        self.fail = fail
+        self.applied = threading.Event()
+
+    def _servo_events(self):
+        if self.pending:
+            self.pending = False
+            self.applied_on.append(threading.current_thread().name)
+            self.applied.set()
+            if self.fail:
+                raise ValueError("a bad actuator value")
+
+    def _servo_tick(self, t):
+        pass
+
+    pending = False
+
+
+def _event_from(name: str, servo, before=None) -> dict:
+    out = {}
+
+    def run():
+        if before is not None:
+            before()
+        servo.session.pending = True
+        try:
+            servo.on_event()
+        except Exception as exc:  # noqa: BLE001 - the test says so
+            out["raised"] = exc
+        tid = threading.get_native_id()
+        out["policy"], out["priority"] = os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
+
+    t = threading.Thread(target=run, name=name)
+    t.start()
+    t.join()
+    assert servo.session.applied.wait(2.0)
+    return out
+
+
+@pytest.fixture
+def servo(monkeypatch):
+    import time
+
+    from fas_control.live.servo import ServoThread
+
+    monkeypatch.delenv("FAS_CONTROL_RT", raising=False)
+    thread = ServoThread(RecordingSession(), rate_hz=50)
+    thread.start(time.monotonic_ns())
+    yield thread
+    thread.stop()
+
+
+@pytest.mark.skipif(not _may_run_realtime(), reason="needs the right to SCHED_FIFO (root or an rtprio limit)")
+def test_a_reader_thread_steps_the_actuators_itself_at_real_time_priority(servo):
+    out = _event_from("reader:box", servo)
+    assert servo.session.applied_on == ["reader:box"]
+    assert (out["policy"], out["priority"]) == (os.SCHED_FIFO, READER_RT_PRIORITY)
+
+
+def test_another_thread_wakes_the_servo_thread_and_stays_off_realtime(servo):
+    out = _event_from("stage", servo)  # the stage's event loop also feeds events (devices/web.py)
+    assert servo.session.applied_on == ["fas-servo"]
+    assert out["policy"] == os.SCHED_OTHER
+
+
+@pytest.mark.skipif(not _may_run_realtime(), reason="needs the right to SCHED_FIFO (root or an rtprio limit)")
+def test_a_thread_already_realtime_hands_its_events_to_the_servo_thread(servo):
+    out = _event_from("reader:jack", servo, before=lambda: os.sched_setscheduler(
+        threading.get_native_id(), os.SCHED_FIFO, os.sched_param(60)))
+    assert servo.session.applied_on == ["fas-servo"]
+    assert (out["policy"], out["priority"]) == (os.SCHED_FIFO, 60)
+
+
+@pytest.mark.skipif(not _may_run_realtime(), reason="needs the right to SCHED_FIFO (root or an rtprio limit)")
+def test_a_failing_step_on_a_reader_thread_is_logged_not_raised(monkeypatch, caplog):
+    import time
+
+    from fas_control.live.servo import ServoThread
+
+    monkeypatch.delenv("FAS_CONTROL_RT", raising=False)
+    servo = ServoThread(RecordingSession(fail=True), rate_hz=50)
+    servo.start(time.monotonic_ns())
+    try:
+        out = _event_from("reader:box", servo)
+        assert "raised" not in out  # the reader goes on reading
+        assert servo.session.applied_on == ["reader:box"]
+        assert "a bad actuator value" in caplog.text
+    finally:
+        servo.stop()
