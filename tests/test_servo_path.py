@@ -196,3 +196,29 @@ def test_a_failing_step_on_a_reader_thread_is_logged_not_raised(monkeypatch, cap
         assert "a bad actuator value" in caplog.text
     finally:
         servo.stop()
+
+
+@pytest.mark.skipif(not _may_run_realtime(), reason="needs the right to SCHED_FIFO (root or an rtprio limit)")
+def test_a_c_librarys_callback_thread_goes_realtime_but_only_wakes_the_servo_thread(servo):
+    import ctypes
+
+    out = {}
+    done = threading.Event()
+
+    @ctypes.CFUNCTYPE(None)
+    def callback():  # called on a thread Python did not start, as RtMidi calls its MIDI callback
+        servo.session.pending = True
+        servo.on_event()
+        tid = threading.get_native_id()
+        out["policy"], out["priority"] = os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
+        done.set()
+
+    libc = ctypes.CDLL(None)
+    thread_id = ctypes.c_ulong()
+    start = ctypes.CFUNCTYPE(ctypes.c_void_p, ctypes.c_void_p)(lambda _: callback() or None)
+    assert libc.pthread_create(ctypes.byref(thread_id), None, start, None) == 0
+    assert done.wait(2.0)
+    libc.pthread_join(thread_id, None)
+    assert servo.session.applied.wait(2.0)
+    assert servo.session.applied_on == ["fas-servo"]
+    assert (out["policy"], out["priority"]) == (os.SCHED_FIFO, READER_RT_PRIORITY)

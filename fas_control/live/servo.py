@@ -89,9 +89,10 @@ class ServoThread:
         self._wake.set()
 
     def on_event(self) -> None:
-        """An input event was buffered (the readers' thread): step the actuators here if this thread
-        runs real-time by our doing, else wake the servo thread. A reader's thread is raised at its
-        first event (SCHED_FIFO 9 where allowed); a thread already real-time (JACK's) only wakes us."""
+        """An input event was buffered (the readers' thread): step the actuators here if this is a
+        device reader's own thread (`reader:ALIAS`) that runs real-time by our doing, else wake the
+        servo thread. A reader's thread is raised at its first event (SCHED_FIFO 9 where allowed); a
+        thread already real-time (JACK's) keeps its own priority."""
         here = self._steps_here.get(threading.get_ident())
         if here is None:
             here = self._steps_here[threading.get_ident()] = self._adopt_thread()
@@ -111,7 +112,9 @@ class ServoThread:
             return False
         already = runs_realtime()
         raise_reader_priority()
-        return not already and runs_realtime()
+        # a MIDI stack's callback thread is raised too but only wakes us: no step inside JACK's process callback
+        own = threading.current_thread().name.startswith("reader:")
+        return own and not already and runs_realtime()
 
     def _failed(self, exc: BaseException) -> None:
         message = f"{type(exc).__name__}: {exc}"
