@@ -67,7 +67,8 @@ def raise_reader_priority() -> bool:
 
 
 class ServoThread:
-    """Runs `session._servo_events()` when input arrives (`wake`) and `session._servo_tick(t)` on the grid."""
+    """Runs `session._servo_events()` when input arrives (`on_event`: on a reader's real-time thread, else
+    here after `wake`) and `session._servo_tick(t)` on the grid."""
 
     def __init__(self, session, rate_hz: float, priority: bool = True):
         self.session, self.period_ns = session, int(1e9 / rate_hz)
