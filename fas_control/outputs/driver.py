@@ -14,7 +14,7 @@ import numpy as np
 from .base import ACTIVATIONS, IMAGE, VERTICES, Frame
 
 log = logging.getLogger("fas_control.outputs")
-RENDER_NICE = 10  # with actuators, the render thread runs this much below the show (nice 0): pixels give way to servo commands
+RENDER_NICE = 15  # with actuators, the render thread runs this much below the show (nice 5): pixels give way to servo commands and to the kernel workers that carry them
 
 
 def output_failed(out, exc: BaseException, errors: dict) -> None:
