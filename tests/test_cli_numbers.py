@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import threading
-import time
 
 import pytest
 
-from fas_control.devices.base import DeviceStatus
-from fas_control.events import ControlEvent
 from fas_control.live import LiveSession
 from fas_control.pipeline import Pipeline
+from tests.steady_reader import SteadyReader  # a box sending every 25 ms (40 Hz): input in most frames, gaps in some
 
 
 @pytest.mark.parametrize("args, message", [
@@ -33,30 +30,6 @@ def test_a_bad_number_is_one_line(tmp_path, args, message):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "error: argument" in result.stderr.splitlines()[-1]
     assert message in result.stderr
-
-
-class SteadyReader:
-    """A box sending one value every 25 ms (40 Hz): input in most frames, gaps in some."""
-
-    alias, spec = "box", "steady:test"
-
-    def __init__(self):
-        self._stop = threading.Event()
-
-    def start(self, emit):
-        def run():
-            i = 0
-            while not self._stop.wait(0.025):
-                emit(ControlEvent(time.monotonic_ns(), "box", "pot0", i, (i % 100) / 100))
-                i += 1
-
-        threading.Thread(target=run, daemon=True).start()
-
-    def stop(self):
-        self._stop.set()
-
-    def status(self):
-        return DeviceStatus(self.alias, self.spec, "connected", 0)
 
 
 def test_early_starts_never_raise_the_frame_rate(tmp_path):

@@ -10,12 +10,11 @@ from pathlib import Path
 
 import pytest
 
-from fas_control.devices.base import DeviceStatus
-from fas_control.events import ControlEvent
 from fas_control.live import LiveSession
 from fas_control.live.priority import SHOW_NICE, set_thread_nice, show_priority
 from fas_control.outputs.base import Output
 from fas_control.pipeline import Pipeline
+from tests.steady_reader import SteadyReader
 
 
 def nice_of(tid: int) -> int:
@@ -26,29 +25,6 @@ def thread_nices() -> dict[int, tuple[str, int]]:
     """Every thread of this process: native id -> (name, nice), Mesa's raster threads included."""
     return {int(task.name): ((task / "comm").read_text().strip(), nice_of(int(task.name)))
             for task in Path("/proc/self/task").iterdir()}
-
-
-class Reader:
-    alias, spec = "box", "steady:test"
-
-    def __init__(self):
-        self._stop, self.nice = threading.Event(), None
-
-    def start(self, emit):
-        def run():
-            self.nice = nice_of(threading.get_native_id())
-            i = 0
-            while not self._stop.wait(0.01):
-                emit(ControlEvent(time.monotonic_ns(), "box", "pot0", i, (i % 100) / 100))
-                i += 1
-
-        threading.Thread(target=run, daemon=True).start()
-
-    def stop(self):
-        self._stop.set()
-
-    def status(self):
-        return DeviceStatus(self.alias, self.spec, "connected", 0)
 
 
 class Spy(Output):
@@ -86,7 +62,7 @@ def test_a_take_runs_at_the_show_priority_and_gives_it_back(tmp_path, monkeypatc
     (tmp_path / "m.toml").write_text('[devices]\nbox = "sim:serial?protocol=text&script=idle"\n'
                                      '[[binding]]\ncontrol = "box.pot0"\ntarget = "AU12"\n')
     pipeline = Pipeline.build("default", mapping_path=tmp_path / "m.toml", resolution=1000)
-    reader, spy, loop = Reader(), Spy(), {}
+    reader, spy, loop = SteadyReader(period=0.01), Spy(), {}
     session = LiveSession(pipeline, {"box": reader}, fps=60, outputs=[spy], size=(64, 64),
                           frame_taps=[lambda k, t, v: loop.setdefault("nice", nice_of(threading.get_native_id()))])
     own = nice_of(threading.get_native_id())  # whatever this test process runs at (CI may run it niced)
@@ -102,7 +78,7 @@ def test_a_take_runs_at_the_show_priority_and_gives_it_back(tmp_path, monkeypatc
     runner = threading.Thread(target=take, name="take")
     runner.start()
     runner.join(60)
-    assert loop["nice"] == SHOW_NICE and reader.nice == SHOW_NICE
+    assert loop["nice"] == SHOW_NICE and reader.thread_nice == SHOW_NICE
     assert spy.render_nice == SHOW_NICE
     raster = [n for name, n in spy.threads.values() if name.startswith("llvmpipe")]
     assert raster and all(n == SHOW_NICE for n in raster), spy.threads  # Mesa's threads inherit it
