@@ -135,11 +135,13 @@ def test_bench_runs_on_waters(waters_dir):
 
 
 def test_the_neck_end_stays_when_the_jaw_opens_wide():
-    """The jaw weight fades out above the neck's open end: at jaw 4.0 the bottom 1.5 of the neck
-    stays within 0.05 (it moved 0.55-1.75 there before, a step under the head)."""
+    """The jaw's motion dies out above the neck's open end: at jaw 4.0 the bottom 0.3 of the neck
+    stays put and the bottom 1.5 moves under 0.5, the neck's skin stretching toward the chin (the
+    least-bend extension, bend.py; it moved 0.55-1.75 there before the fade, a step under the head)."""
     for resolution in (RESOLUTION, 30000):
         face, rig = load_face("default", resolution=resolution)
         moved = np.linalg.norm(Deformer(face, rig).deform({}, 4.0) - face.vertices, axis=1)
-        low = face.vertices[:, 1] < face.vertices[:, 1].min() + 1.5
-        assert moved[low].max() < 0.05, f"{resolution}: the neck's end moves {moved[low].max():.3f}"
+        height = face.vertices[:, 1] - face.vertices[:, 1].min()
+        assert moved[height < 0.3].max() < 1e-9, f"{resolution}: the neck's end moves {moved[height < 0.3].max():.3f}"
+        assert moved[height < 1.5].max() < 0.5, f"{resolution}: the neck's bottom moves {moved[height < 1.5].max():.3f}"
         assert moved.max() > 2.0                                   # the chin does move

@@ -173,6 +173,7 @@ class Deformer:
         j = self.rig.jaw
         self._jaw_index = np.zeros(0, dtype=np.int64)
         self._jaw_weight = np.zeros(0)
+        self._jaw_levers = None
         if j is None:
             return
         lm = self.rig.landmarks
@@ -198,6 +199,9 @@ class Deformer:
         if len(carried) or len(fixed):  # the jaw carries the lower teeth and tongue, never the upper teeth
             idx, w = jaw_math.apply_overrides(idx, w, carried + [(int(v), 0.0) for v in fixed], len(self.rest))
         self._jaw_index, self._jaw_weight = idx, w
+        # smooth variant: below the floor the jaw's motion is the least-bend extension of the jaw proper's
+        if self.variant == "smooth" and j.floor is not None:
+            self._jaw_levers = jaw_math.least_bend_levers(self.rest, soft, idx, w, j.pivot, j.axis, j.up, j.floor)
 
     def _setup_eyelids(self):
         """Precomputed lid fields of the `eyelid` muscles (rig order), never on rigid or jaw vertices."""
@@ -261,7 +265,8 @@ class Deformer:
         self._turn_lids(out, a)
         if jaw != 0.0 and self.rig.jaw is not None:
             j = self.rig.jaw
-            jaw_math.rotate_jaw(out, self._jaw_index, self._jaw_weight, j.pivot, j.axis, jaw * j.degrees_per_unit)
+            jaw_math.rotate_jaw(out, self._jaw_index, self._jaw_weight, j.pivot, j.axis, jaw * j.degrees_per_unit,
+                                self._jaw_levers)
         return out
 
     def _sum(self, a, jaw):
@@ -289,6 +294,7 @@ class Deformer:
                 step = turn @ p
                 step -= (turn @ j.pivot)[:, None]
                 step *= self._jaw_w
+                jaw_math.add_levers(step, self._jaw_levers, jaw * j.degrees_per_unit)
                 p += step
             out[self._jaw_rows] = p.reshape(-1)
         return out.reshape(-1, 3)

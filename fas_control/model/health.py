@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .bend import interior_edges  # noqa: F401  (re-exported: the crease check's edges)
 from .deformer import skin_face_index, skin_faces
 from .eyelid import boundary_chain, boundary_graph
 
@@ -26,22 +27,6 @@ def _normals(vertices, faces):
     n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
     area = np.linalg.norm(n, axis=1)
     return n / np.where(area > 0, area, 1.0)[:, None], area
-
-
-def interior_edges(faces):
-    """(E, 2) pairs of triangle indices that share an edge (edges used by exactly two triangles)."""
-    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
-    tri = np.tile(np.arange(len(faces)), 3)
-    key = edges[:, 0].astype(np.int64) * (faces.max() + 1) + edges[:, 1]
-    order = np.argsort(key, kind="stable")
-    key, tri = key[order], tri[order]
-    same = np.flatnonzero(key[1:] == key[:-1])
-    # keep only edges with exactly two triangles (not three or more)
-    single = np.ones(len(same), bool)
-    single[1:] &= same[1:] != same[:-1] + 1
-    single[:-1] &= same[:-1] + 1 != same[1:]
-    same = same[single]
-    return np.column_stack([tri[same], tri[same + 1]])
 
 
 @dataclass

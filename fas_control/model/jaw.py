@@ -190,7 +190,7 @@ def smoothed(points, values, where, radius=FLOOR_SMOOTH):
     return out
 
 
-NECK_CLEAR = 1.1   # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
+NECK_CLEAR = 0.5  # the jaw weight is 0 this far above the open end of the skin below the floor (the neck's end)
 NECK_RAMP = 2.0    # ... and rises (C2) to full over this height
 
 
@@ -208,6 +208,43 @@ def _above_open_end(points, faces, p, up, floor_height):
     return smootherstep((p @ up - heights.max() - NECK_CLEAR) / NECK_RAMP)
 
 
+def least_bend_levers(points, faces, index, weight, pivot, axis, up, floor):
+    """(positions in `index`, (2, 3, k) corrections) of the jaw vertices below the floor.
+
+    The jaw moves vertex i by (R - I) L_i = sin(t) K L_i + (1 - cos(t)) K^2 L_i, K the axis's cross
+    matrix and L_i = w_i (p_i - pivot) its lever. Below the floor both fields K L and K^2 L are
+    replaced by their least-bend extension (bend.py) from the jaw proper's values to 0 outside the
+    region, in the plane of the turn, so the chin's turn dies out down the neck without a crease
+    under the chin: the weight's fade alone turned the under-chin with the jaw while it pushed the
+    throat's top back (an S-bend of +23 and -32 degrees there at AU27).
+    """
+    from .bend import least_bend
+    up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
+    points = np.asarray(points, dtype=np.float64)
+    below = np.zeros(len(points), dtype=bool)
+    below[index] = points[index] @ up < np.asarray(floor) @ up
+    if not below.any():
+        return np.zeros(0, dtype=np.int64), np.zeros((2, 3, 0))
+    near = below.copy()  # the faces within three rings of the region below the floor
+    for _ in range(3):
+        near[faces[near[faces].any(axis=1)].ravel()] = True
+    sub = faces[near[faces].all(axis=1)]
+    used = np.unique(sub)
+    local = np.full(len(points), -1)
+    local[used] = np.arange(len(used))
+    lever = np.zeros((len(points), 3))
+    lever[index] = weight[:, None] * (points[index] - np.asarray(pivot))
+    k = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    fields = [lever[used] @ m.T for m in (cross, cross @ cross)]
+    plane = np.linalg.svd(np.eye(3) - np.outer(k, k))[0][:, :2]
+    free = below[used]
+    solved = least_bend(points[used], local[sub], free, fields, plane)
+    pos = np.full(len(points), -1)
+    pos[index] = np.arange(len(index))
+    return pos[used[free]], np.stack([(s - f[free]).T for s, f in zip(solved, fields)])
+
+
 def apply_overrides(index, weight, overrides, n_vertices):
     """Replace or add explicit per-vertex weights; drops vertices whose weight becomes 0."""
     full = np.zeros(n_vertices)
@@ -218,11 +255,21 @@ def apply_overrides(index, weight, overrides, n_vertices):
     return index, full[index]
 
 
-def rotate_jaw(positions, index, weight, pivot, axis, degrees):
-    """Eqs 17-19: rotate the jaw vertices about the axis through `pivot`, blended by weight (in place)."""
+def add_levers(step, levers, degrees):
+    """Add the least-bend corrections (least_bend_levers) at `degrees` to a (3, k) jaw step, in place."""
+    if levers is not None and len(levers[0]):
+        t = np.radians(degrees)
+        step[:, levers[0]] += np.sin(t) * levers[1][0] + (1.0 - np.cos(t)) * levers[1][1]
+    return step
+
+
+def rotate_jaw(positions, index, weight, pivot, axis, degrees, levers=None):
+    """Eqs 17-19: rotate the jaw vertices about the axis through `pivot`, blended by weight (in place);
+    `levers`: the least-bend corrections below the floor (smooth variant)."""
     if degrees == 0.0 or len(index) == 0:
         return positions
     turn = rotation_matrix(axis, degrees) - np.eye(3)  # p' - P = (R - I)(P - pivot)
     p = positions[index]
-    positions[index] = p + weight[:, None] * ((p - pivot) @ turn.T)
+    step = (weight[:, None] * ((p - pivot) @ turn.T)).T
+    positions[index] = p + add_levers(step, levers, degrees).T
     return positions
