@@ -221,10 +221,14 @@ def _row_width(v):
     return np.where(v <= 5.0, low, np.minimum(dome, 5.5))
 
 
+NECK_WIDEN, NECK_WIDEN_FROM, NECK_WIDEN_OVER = 0.3, 9.0, 2.0  # down the neck the face part widens back by 0.3 (v -9 .. -11)
+
+
 def _face_scale(v):
     """Scale of the face part of a row: the jaw narrows to the chin, the crown closes the loops."""
     jaw = 0.2 * smoothstep((-v - 0.5) / 4.0) + 0.3 * smoothstep((-v - 3.0) / 4.4)
-    face = 1.0 - jaw - 0.35 * smoothstep((v - 4.8) / 5.5)
+    neck = NECK_WIDEN * smoothstep((-v - NECK_WIDEN_FROM) / NECK_WIDEN_OVER)
+    face = 1.0 - jaw + neck - 0.35 * smoothstep((v - 4.8) / 5.5)
     # over the skull the face part keeps to a share of the shrinking width
     share = np.clip(0.8 * _row_width(v) / (4.6 * face), 0.0, 1.0)
     return face * (1.0 - smoothstep((v - 8.0) / 2.0) * (1.0 - share))
