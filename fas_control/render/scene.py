@@ -390,10 +390,11 @@ def skin_mottle(face) -> np.ndarray:
 
 
 def hair_streaks(face) -> np.ndarray:
-    """(N, 1) brightness of the hair colour: streaks running back from the hairline (a few
-    incommensurate waves round the head's vertical axis), so the cap reads as combed hair."""
+    """(N, 1) brightness of the hair colour: streaks combed back from the hairline, over the top and
+    along the sides (a few incommensurate waves across the head, in x), so the cap reads as combed
+    hair. (Waves round the vertical axis ran together at the crown: a pinched point on top.)"""
     center = face.vertices.mean(axis=0)
-    around = np.arctan2(face.vertices[:, 0] - center[0], face.vertices[:, 2] - center[2])
+    around = (face.vertices[:, 0] - center[0]) / max(0.5 * np.ptp(face.vertices[:, 0]), 1e-9)
     up = (face.vertices[:, 1] - center[1]) / max(np.ptp(face.vertices[:, 1]), 1e-9)
     wave = (np.sin(37.0 * around + 3.0 * up) + 0.6 * np.sin(91.0 * around - 5.0 * up + 1.3)
             + 0.4 * np.sin(173.0 * around + 0.7))

@@ -502,8 +502,8 @@ def ear_height(y, z):
 
 HEAD_CENTRE = np.array([0.0, 2.5, 1.0])
 HAIR_THICKNESS = 0.34
-HAIR_LOCK = 0.85  # width of a lock of hair (along c)
-HAIR_LOCK_DEPTH = 0.35  # how much the locks' ridges vary the thickness
+HAIR_LOCK = 0.85  # width of a lock of hair (across the head, in x)
+HAIR_LOCK_DEPTH = 0.25  # how much the locks' ridges vary the thickness
 
 
 def surface_point(c, v):
@@ -516,16 +516,17 @@ def surface_point(c, v):
     p = np.stack([x, y, z], axis=-1)
     radial = p - HEAD_CENTRE
     radial /= np.maximum(np.linalg.norm(radial, axis=-1, keepdims=True), 1e-9)
-    p = p + (hair_height(c, v) * hair_weight(c, y, z))[..., None] * radial
+    p = p + (hair_height(c, v, x) * hair_weight(c, y, z))[..., None] * radial
     return p
 
 
-def hair_height(c, v):
+def hair_height(c, v, x):
     """Thickness of the hair over the scalp: a fuller top, thinner over the temples and the nape,
-    combed into soft locks (ridges running back from the hairline), so the cap is not a painted shell."""
+    combed into soft locks, ridges at fixed x (lateral) that run back over the top and down the back
+    and wander a little as they go, so the cap is not a painted shell. (Ridges at fixed c, round
+    the head, ran together into a pinched point at the crown.)"""
     alpha = np.abs(c) / C_BACK
     fullness = 0.55 + 0.45 * smoothstep((v - 5.0) / 4.0)  # the top stands higher than the sides
-    # locks: ridges across the head that wander a little as they run back
-    phase = 2.0 * np.pi * np.abs(c) / HAIR_LOCK + 1.3 * np.sin(0.45 * v + 3.0 * alpha)
-    locks = 0.5 + (0.5 * np.cos(phase)) * (1.0 - smoothstep((v - 11.5) / 3.0))  # the locks fade out at the crown
-    return HAIR_THICKNESS * fullness * (1.0 + HAIR_LOCK_DEPTH * (locks - 0.5))
+    phase = 2.0 * np.pi * np.asarray(x) / HAIR_LOCK + 1.3 * np.sin(0.45 * v + 3.0 * alpha)
+    locks = 0.5 * np.cos(phase) * (1.0 - smoothstep((np.abs(x) - 2.5) / 2.0))  # fading out down the sides
+    return HAIR_THICKNESS * fullness * (1.0 + HAIR_LOCK_DEPTH * locks)
