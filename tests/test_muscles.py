@@ -117,6 +117,28 @@ def test_sheet_values(variant):
     np.testing.assert_allclose(strong[0], [0, math.cos(math.radians(67.5)), 0], atol=1e-12)
 
 
+def test_linear_edge_blend_widens_the_cone_edge_alone():
+    """edge_blend b (smooth): the cone edge's C1 band runs over t in [-b, b] (t = (cos mu - cos Z) /
+    (1 - cos Z)); inside t >= b and the radial fall-off stay as before; the paper variant ignores it."""
+    zone = PARAMS["linear"]["zone"]
+    cos_z = math.cos(math.radians(zone))
+    mus = np.radians(np.linspace(0.0, zone + 25.0, 400))
+    pts = 4.0 * np.column_stack([np.cos(mus), np.sin(mus), 0 * mus])          # r = 4 < fs: radial factor 1
+    t = (np.cos(mus) - cos_z) / (1.0 - cos_z)
+    base, wide = disp("linear", pts), disp("linear", pts, edge_blend=0.8)
+    np.testing.assert_allclose(wide[t >= 0.8], base[t >= 0.8], atol=1e-12)     # inside the band: unchanged
+    ramp = np.where(t <= -0.8, 0.0, (t + 0.8) ** 2 / 3.2)                      # (t + b)^2 / 4b, written out
+    expect = -(1.0 - cos_z) / cos_z * ramp[:, None] * pts
+    band = t < 0.8
+    np.testing.assert_allclose(wide[band], expect[band], atol=1e-12)
+    outer = (t < -0.4) & (t > -0.8)                                             # past the default band
+    assert np.abs(wide[outer]).max() > 0 and np.abs(base[outer]).max() == 0
+    far = np.array([[0.0, 0.0, 0.0]]) + 9.9 * np.array([1.0, 0.0, 0.0])       # the fall-off end
+    np.testing.assert_array_equal(disp("linear", far, edge_blend=0.8), disp("linear", far))
+    np.testing.assert_array_equal(disp("linear", pts, variant="paper", edge_blend=0.8),
+                                  disp("linear", pts, variant="paper"))
+
+
 def test_sheet_peak_blend_is_c2_and_opt_in():
     """peak_blend: one C2 quintic from lambda = 1 - b to the zone end; 0 keeps the old profile."""
     y = -np.linspace(0.0, 5.0, 5001)                    # A at y = 0, I at y = -2 (lambda = -y / 2), delta 2

@@ -151,6 +151,7 @@ def test_jaw_roundness_is_validated(tmp_path, weight, words):
     ('side = "centre"', 'side = "middle"', 'side = "middle"', "muscle 'oris': side", "must be one of"),
     ("semi_minor = 0.9", "semi_minor = 1.9", "semi_minor = 1.9", "muscle 'oculi_left': semi_minor", "semi_major"),
     ("bulge = 10.0", "bulge = -1", "bulge = -1", "muscle 'oris': bulge", "> 0"),
+    ("zone = 40.0", "zone = 40.0\nedge_blend = 2.0", "edge_blend = 2.0", "muscle 'zygomatic_left': edge_blend", "1.5"),
     ("bulge = 10.0", "bulge = 10.0\nstrenght = 2", "strenght = 2", "muscle 'oris': strenght", "unknown field"),
     ("major_axis = [1.0, 0.0, 0.0]\nsemi_major = 2.2", "major_axis = [1.0, 0.0]\nsemi_major = 2.2",
      "major_axis = [1.0, 0.0]", "muscle 'oris': major_axis", "three numbers"),

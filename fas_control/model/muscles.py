@@ -65,11 +65,12 @@ def _check_variant(variant: str) -> None:
         raise ValueError(f"variant must be one of {VARIANTS}, not {variant!r}")
 
 
-def linear(points, head, tail, fall_start, fall_end, zone, a=1.0, variant="smooth", margin=0.0):
+def linear(points, head, tail, fall_start, fall_end, zone, a=1.0, variant="smooth", margin=0.0, edge_blend=None):
     """Waters linear muscle (geoface form): pulls points in the cone at `tail` toward `tail`.
 
     `paper` is geoface's formula (continuous, with kinks at the cone edge and at fe); `smooth`
-    rounds the angular factor at the cone edge and the radial fall-off at fe (C1 both).
+    rounds the angular factor at the cone edge and the radial fall-off at fe (C1 both);
+    `edge_blend` widens the cone edge's band alone (the fall-off's stays with `margin`).
     """
     _check_variant(variant)
     points = np.asarray(points, dtype=np.float64)
@@ -91,7 +92,7 @@ def linear(points, head, tail, fall_start, fall_end, zone, a=1.0, variant="smoot
         join = hermite(tau, t0, 1.0 + e, np.cos(t0 * np.pi / 2), -np.pi / 2 * np.sin(t0 * np.pi / 2), 0.0, 0.0)
         radial = np.where(r < fall_start, 1.0,
                           np.where(tau < t0, np.cos(tau * (np.pi / 2)), np.where(tau < 1.0 + e, join, 0.0)))
-        w = max(margin, LINEAR_ZONE_BLEND)
+        w = max(margin, edge_blend or 0.0, LINEAR_ZONE_BLEND)
         t = (cos_mu - cos_zone) / (1.0 - cos_zone)
         inside = (r > 0) & (t > -w) & (tau < 1.0 + e)
         angular = np.where(t >= w, 1.0 - cos_mu / cos_zone, -(1.0 - cos_zone) / cos_zone * soft_ramp(t, w))

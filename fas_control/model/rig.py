@@ -26,7 +26,7 @@ _REQUIRED = {
     "eyelid": ("corners", "upper", "lower"),
 }
 _OPTIONAL = {
-    "linear": {},
+    "linear": {"edge_blend": None},
     "sheet": {"strength": 1.0, "peak_blend": 0.0},
     "sphincter_mouth": {"normal": (0.0, 0.0, 1.0)},
     "sphincter_eye": {"normal": (0.0, 0.0, 1.0)},
@@ -317,6 +317,9 @@ def _muscle(raw, index, lines: _Lines, check: _Checker, seen: set):
         params.update(fall_start=fs, fall_end=fe)
         if "zone" in raw:
             params["zone"] = check.number(raw["zone"], at("zone"), where("zone"), 0, 90, True, True)
+        if "edge_blend" in raw:  # smooth only: the cone edge's blend band alone (t units), wider than margin's
+            params["edge_blend"] = check.number(raw["edge_blend"], at("edge_blend"), where("edge_blend"),
+                                                low=0, high=1.5, low_open=True)
     elif mtype == "sheet":
         for key in ("attachment", "insertion"):
             if key not in raw:
