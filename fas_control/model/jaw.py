@@ -14,12 +14,17 @@ CORNER_SHARE_WIDEN = 4.0  # with a corner drop: above the line the share's fade 
 # SIDE_FALLOFF x falloff over this many half-widths past the corners (1 = the band: folded beside the ala)
 
 
-def rotation_matrix(axis, degrees: float) -> np.ndarray:
-    """Right-handed rotation by `degrees` about `axis` (Rodrigues); about +x it is eq 17's rotation."""
+def cross_matrix(axis) -> np.ndarray:
+    """K with K v = k x v for the unit vector k along `axis`."""
     k = np.asarray(axis, dtype=np.float64)
     k = k / np.linalg.norm(k)
+    return np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+
+
+def rotation_matrix(axis, degrees: float) -> np.ndarray:
+    """Right-handed rotation by `degrees` about `axis` (Rodrigues); about +x it is eq 17's rotation."""
     theta = np.radians(degrees)
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    cross = cross_matrix(axis)
     return np.eye(3) + np.sin(theta) * cross + (1.0 - np.cos(theta)) * (cross @ cross)
 
 
@@ -235,7 +240,7 @@ def least_bend_levers(points, faces, index, weight, pivot, axis, up, floor):
     lever = np.zeros((len(points), 3))
     lever[index] = weight[:, None] * (points[index] - np.asarray(pivot))
     k = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    cross = cross_matrix(k)
     fields = [lever[used] @ m.T for m in (cross, cross @ cross)]
     plane = np.linalg.svd(np.eye(3) - np.outer(k, k))[0][:, :2]
     free = below[used]
