@@ -103,7 +103,7 @@ def cotan_laplacian(points, faces):
 
 
 def _energy(points, faces):
-    """The (3N, 3N) quadratic form of bending + STRETCH x strain + SMOOTH x uniform Laplacian."""
+    """The (3N, 3N) quadratic form of bending + STRETCH x strain + SMOOTH x cotangent Laplacian."""
     from scipy.sparse import csr_matrix, diags, identity, kron
     n = len(points)
     jac, weight = bend_jacobian(points, faces)
