@@ -22,6 +22,7 @@ BACKGROUND = (0.30, 0.31, 0.33)
 SKIN_COLOR = (0.58, 0.32, 0.22)
 SKIN_ROUGHNESS = 0.62
 SCLERA_COLOR = (0.80, 0.77, 0.72)
+SCLERA_CORNER = (0.82, 0.70, 0.68)  # the white's multiplier at the eye's corners: dimmer and warmer
 IRIS_COLOR = (0.28, 0.18, 0.10)
 PUPIL_COLOR = (0.02, 0.02, 0.02)
 MOUTH_COLOR = (0.16, 0.045, 0.05)
@@ -201,6 +202,9 @@ def eyeball(center, radius, iris_angle=np.radians(30), pupil_angle=np.radians(12
     colors = np.where((angle < pupil_angle)[:, None], PUPIL_COLOR,
                       np.where((angle < iris_angle)[:, None], iris, SCLERA_COLOR))
     colors = colors * (1.0 - LID_SHADOW * np.clip((unit[:, 1] - 0.15) / 0.6, 0.0, 1.0))[:, None]
+    # toward the eye's corners the white dims and warms (the lids' shade, the vessels near the caruncle)
+    side = np.clip((np.abs(unit[:, 0]) - 0.45) / 0.4, 0.0, 1.0)[:, None]
+    colors = np.where((angle < iris_angle)[:, None], colors, colors * (1.0 - side * (1.0 - np.asarray(SCLERA_CORNER))))
     if cornea is not None:
         unit = _cornea(unit, iris_angle + 2 * edge, cornea)
     return unit * radius + center, np.asarray(sphere.faces), colors
