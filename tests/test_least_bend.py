@@ -95,3 +95,36 @@ def test_the_jaw_proper_turns_as_before():
     p = face.vertices[index[proper]]
     expect = p + weight[proper, None] * ((p - jaw.pivot) @ turn.T)
     assert np.allclose(moved[index[proper]], expect, atol=1e-12)
+
+
+def test_the_open_jaw_gives_the_lower_lip_less_of_the_sphincters_pull():
+    """jaw.sphincter_give g (smooth variant): on the jaw region the mouth sphincter's displacement is
+    d (1 - g w jaw / 4); at jaw 0 and off the jaw it is the sphincter's own, and the paper variant
+    ignores g. AU24 with the jaw wide open (24+27) kept the lower lip's inner margin folding 17.5
+    degrees at 30k; with the give it stays under 15."""
+    face, rig = load_face("default", resolution=5000)
+    d = Deformer(face, rig, variant="smooth")
+    give = d.rig.jaw.sphincter_give
+    assert give > 0
+    index, weight = d.jaw_weights
+    sph = {"orbicularis_oris": 1.66}
+    turn = rotation_matrix(d.rig.jaw.axis, 4.0 * d.rig.jaw.degrees_per_unit) - np.eye(3)
+    free = np.setdiff1d(np.arange(len(index)), d._jaw_levers[0]) if d._jaw_levers is not None else np.arange(len(index))
+    own = d.deform(sph, 0.0) - face.vertices                              # the sphincter alone
+    moved = d.deform(sph, 4.0)
+    jaw_only = d.deform({}, 4.0)
+    p = face.vertices[index[free]] + own[index[free]] * (1.0 - give * weight[free, None])
+    expect = jaw_only[index[free]] + (p - face.vertices[index[free]]) + weight[free, None] * (
+        (p - face.vertices[index[free]]) @ turn.T)
+    assert np.allclose(moved[index[free]], expect, atol=1e-9)
+    off = np.setdiff1d(np.arange(len(face.vertices)), index)
+    assert np.allclose(moved[off], d.deform(sph, 0.0)[off] + jaw_only[off] - face.vertices[off], atol=1e-12)
+    paper = Deformer(face, rig, variant="paper")
+    assert paper._give is None
+    face30, rig30 = load_face("default", resolution=30000)
+    d30 = Deformer(face30, rig30, variant="smooth")
+    check = HealthCheck(face30, up=d30.rig.jaw.up, forward=d30.rig.jaw.forward)
+    acts = {"orbicularis_oris": 1.66, "mentalis_left": 0.5, "mentalis_right": 0.5}
+    assert check.check(d30.deform(acts, 4.0)).crease < 15.0
+    d30._give = None                                                      # without the give
+    assert check.check(d30.deform(acts, 4.0)).crease > 16.5

@@ -156,6 +156,8 @@ def test_jaw_roundness_is_validated(tmp_path, weight, words):
     ("major_axis = [1.0, 0.0, 0.0]\nsemi_major = 2.2", "major_axis = [1.0, 0.0]\nsemi_major = 2.2",
      "major_axis = [1.0, 0.0]", "muscle 'oris': major_axis", "three numbers"),
     ("falloff = 1.5", "falloff = 0", "weight = {", "jaw: weight.falloff", "> 0"),
+    ("degrees_per_unit = 1.0", "degrees_per_unit = 1.0\nsphincter_give = 1.5", "sphincter_give = 1.5",
+     "jaw: sphincter_give", "1"),
 ])
 def test_validation_error_names_file_line_muscle_field(tmp_path, face, old, new, line_key, field, words):
     text = rig_text(face)

@@ -138,6 +138,20 @@ class Deformer:
         self._jaw_rest_t = np.ascontiguousarray(self.rest[self._jaw_index].T)
         self._jaw_w = self._jaw_weight[None, :]
         self._setup_blend(basis)
+        self._setup_give()
+
+    def _setup_give(self):
+        """Smooth variant: the mouth sphincters' fields on the jaw rows times the jaw weight, for
+        `jaw.sphincter_give` (the lower lip, carried open by the jaw and stretched over the teeth,
+        gives the sphincter's pull less of its way: docs/model.md)."""
+        self._give = None
+        j = self.rig.jaw
+        give = getattr(j, "sphincter_give", 0.0) if j is not None else 0.0
+        cols = np.array([i for i, m in enumerate(self.rig.muscles) if m.type == "sphincter_mouth"], dtype=np.int64)
+        if self.variant != "smooth" or not give or not len(cols) or not len(self._jaw_index):
+            return
+        weighted = sp.diags(np.tile(self._jaw_weight, 3)) @ self._jaw_basis[:, cols]
+        self._give = (sp.csr_matrix(weighted), cols, give / JAW_RANGE[1])
 
     def _setup_blend(self, basis):
         """Overlap blend (smooth variant, `sum`): per blend group a compact matrix of its muscles'
@@ -286,6 +300,9 @@ class Deformer:
             p = self._jaw_rest_t.copy()
             if active:
                 _add_product(self._jaw_basis, a, p.reshape(-1))
+                if self._give is not None and jaw != 0.0 and a[self._give[1]].any():
+                    weighted, cols, per_unit = self._give  # d_s (1 - g w jaw / jaw_max) on the jaw rows
+                    _add_product(weighted, -(per_unit * jaw) * a[cols], p.reshape(-1))
             if blend is not None and (on_jaw >= 0).any():  # ... and on the jaw (it turns with the muscles')
                 p[:, on_jaw[on_jaw >= 0]] += step[on_jaw >= 0].T
             if jaw != 0.0:

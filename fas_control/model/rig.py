@@ -37,7 +37,8 @@ POINT_FIELDS = {"head", "tail", "centre", "attachment", "insertion", "pivot", "f
 VECTOR_FIELDS = {"major_axis", "normal", "axis", "up", "forward"}
 LENGTH_FIELDS = {"fall_start", "fall_end", "length", "width", "semi_major", "semi_minor",
                  "margin_length", "falloff", "reach", "fade"}
-_JAW_FIELDS = {"pivot", "axis", "up", "forward", "degrees_per_unit", "region", "weight", "overrides"}
+_JAW_FIELDS = {"pivot", "axis", "up", "forward", "degrees_per_unit", "region", "weight", "overrides",
+               "sphincter_give"}
 _TOP_FIELDS = {"name", "scale", "landmarks", "muscle", "jaw", "linear_from", "description"}
 
 
@@ -411,6 +412,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         check.error(start, "jaw: pivot", "missing")
     vectors = {key: check.vector(raw.get(key, default), at(key), f"jaw: {key}")
                for key, default in (("axis", [1.0, 0.0, 0.0]), ("up", [0.0, 1.0, 0.0]), ("forward", [0.0, 0.0, 1.0]))}
+    give = check.number(raw.get("sphincter_give", 0.0), at("sphincter_give"), "jaw: sphincter_give", 0, 1)
     dpu = check.number(raw.get("degrees_per_unit", 1.0), at("degrees_per_unit"), "jaw: degrees_per_unit",
                        low=0, low_open=True)
     region = raw.get("region", {})
@@ -460,7 +462,7 @@ def _jaw(raw, lines: _Lines, check: _Checker):
         return None
     return Jaw(pivot, vectors["axis"], vectors["up"], vectors["forward"], dpu, below, margin,
                tuple(corners), tuple(middle), falloff, overrides, start, roundness or 0.0, floor, back, fade,
-               corner_drop or 0.0)
+               corner_drop or 0.0, give or 0.0)
 
 
 def parse_rig(text: str, path: str = "<rig>") -> Rig:

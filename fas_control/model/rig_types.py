@@ -51,3 +51,4 @@ class Jaw:
     back: object = None     # region.back: behind this point the weight fades out (the back of the head)
     fade: float = 1.5       # region.fade: the length of both fades
     corner_drop: float = 0.0  # weight.corner_drop: the lip corners' share of the jaw's motion (jaw.py)
+    sphincter_give: float = 0.0  # the jaw region's give to the mouth sphincter at the jaw's full range (smooth)
