@@ -23,6 +23,7 @@ from ..outfiles import make_parent
 from .fast import FaceDraw, mouth_light
 from .gl import PACKAGES, choose_platform
 from .normals import VertexNormals
+from .wrinkles import Wrinkles, add_wrinkles
 from .scene import build_scene
 
 SOFTWARE_RENDERERS = ("llvmpipe", "softpipe", "swrast", "software")
@@ -205,7 +206,7 @@ class Renderer:
     def __init__(self, face, width: int = 512, height: int = 512, platform: str | None = None,
                  samples: int | None = None, lean_shader: bool = True, normals: str = "area",
                  parts: bool = True, lighting: str = "vertex", view: str = "front", zoom: float = 1.0,
-                 shading: str = "skin", moving=None):
+                 shading: str = "skin", moving=None, wrinkles: bool = True):
         from .fast import SHADINGS
         from .view import check_zoom, view_yaw
 
@@ -218,7 +219,7 @@ class Renderer:
         self._owner = threading.get_ident()
         self._context = _open_context(self.platform, self.width, self.height)
         try:
-            self._setup(face, samples, lean_shader, normals, parts, lighting)
+            self._setup(face, samples, lean_shader, normals, parts, lighting, wrinkles)
             self._setup_split(moving)
         except BaseException:
             self._context.delete_context()
@@ -226,7 +227,7 @@ class Renderer:
         self.frames_rendered = 0
         self._closed = False
 
-    def _setup(self, face, samples, lean_shader, normals, parts, lighting) -> None:
+    def _setup(self, face, samples, lean_shader, normals, parts, lighting, wrinkles=True) -> None:
         """Build the scene and upload it into the (current) new context."""
         from OpenGL import GL
         from pyrender.constants import RenderFlags
@@ -240,6 +241,8 @@ class Renderer:
         self.face_scene = build_scene(face, self.width, self.height, normals=self._normals(face.vertices),
                                       parts=parts, view=self.view, zoom=self.zoom)
         self.lighting = lighting
+        self._wrinkles = Wrinkles(face) if lean_shader and self.shading == "skin" and wrinkles else None
+        self._wrinkle_rows: dict = {}  # id(cut) or None (whole skin) -> (rows of Wrinkles.index, their rows in the upload)
         if lean_shader:
             self._gl = None
             self._draw = FaceDraw(GL, self.face_scene, self.width, self.height, self.samples, lighting,
@@ -399,6 +402,26 @@ class Renderer:
             return None
         return len(self._split.drawn_faces) / len(self.face.faces)
 
+    def _wrinkle(self, normals: np.ndarray, vertices: np.ndarray, cut) -> None:
+        """Tilt the normals (of the cut's drawn vertices, or of the whole skin) by the wrinkle lines
+        of this frame's compressed skin (wrinkles.py; "skin" shading only)."""
+        wrinkles = self._wrinkles
+        if wrinkles is None or vertices is self.face.vertices:
+            return
+        key = None if cut is None else id(cut)
+        rows = self._wrinkle_rows.get(key)
+        if rows is None:
+            if cut is None:
+                rows = (wrinkles.plan(), wrinkles.index)
+            else:
+                compact = np.full(self._n_vertices, -1, dtype=np.int64)
+                compact[cut.drawn] = np.arange(len(cut.drawn))
+                which = np.flatnonzero(compact[wrinkles.index] >= 0)
+                rows = (wrinkles.plan(which), compact[wrinkles.index[which]])
+            self._wrinkle_rows = {k: v for k, v in self._wrinkle_rows.items() if k is None} | {key: rows}
+        plan, at = rows
+        add_wrinkles(normals, at, wrinkles.offsets(vertices, plan))
+
     def _check_thread(self):
         if self._closed:
             raise RuntimeError("Renderer is closed")
@@ -430,10 +453,14 @@ class Renderer:
             if split:
                 cut, normals = self._narrow[:2] if split == "narrow" else (self._split, self._split_normals)
                 drawn = np.take(vertices, cut.drawn, axis=0)
-                self._draw.upload_split(drawn, normals(drawn), slot=split)
+                drawn_normals = normals(drawn)
+                self._wrinkle(drawn_normals, vertices, cut)
+                self._draw.upload_split(drawn, drawn_normals, slot=split)
             else:
                 area = self._normals.weighting == "area"
-                self._draw.upload_skin(vertices, self._normals.area_sums(vertices) if area else self._normals(vertices))
+                skin_normals = self._normals.area_sums(vertices) if area else self._normals(vertices)
+                self._wrinkle(skin_normals, vertices, None)
+                self._draw.upload_skin(vertices, skin_normals)
             self._draw.set_mouth_light(light)
             image = self._draw.draw(split=split or False)
             self._last_slot = split
