@@ -114,3 +114,18 @@ def test_the_renderer_draws_the_lines_only_on_a_compressed_face(default_30k):
     rows, cols = np.nonzero(diff > 12)
     assert len(rows) > 20
     assert abs(np.median(cols) - 100) < 20 and np.median(rows) < 100       # between the brows, above the middle
+
+
+def test_the_cheek_raiser_lines_the_eye_corners(default_30k):
+    """AU6 (orbicularis oculi, orbital part, at 1.5): crow's feet beside each outer eye corner."""
+    face, rig = default_30k
+    d = Deformer(face, rig)
+    w = Wrinkles(face)
+    squint = d.deform({"orbicularis_orbital_left": 1.5, "orbicularis_orbital_right": 1.5,
+                       "orbicularis_oculi_left": 0.4, "orbicularis_oculi_right": 0.4})
+    off = np.linalg.norm(w.offsets(squint), axis=1)
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        corner = face.vertices[face.landmarks[f"eye_outer_corner_{side}"]]
+        near = np.linalg.norm(face.vertices[w.index] - corner, axis=1) < 1.5
+        outside = sign * (face.vertices[w.index, 0] - corner[0]) > 0.1
+        assert off[near & outside].max() > 0.5 * AMPLITUDE

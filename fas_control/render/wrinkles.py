@@ -43,19 +43,21 @@ def wrinkle_vertices(face) -> np.ndarray:
 
 
 # Where skin wrinkles (from the landmarks): (landmarks whose mean is the centre, outward shift of the
-# centre in x per unit of its own x sign, radius). Lines are full within 0.6 radius, none beyond it.
+# centre in x per unit of its own x sign, radius, gain). Lines are full within 0.6 radius, none beyond
+# it; the gain deepens them where the skin folds more than it is squeezed (the eye corners: AU6
+# squeezes them about half as much as raised brows squeeze the forehead).
 ZONES = (
-    (("nose_bridge", "brow_inner_left", "brow_inner_right"), 0.0, 1.6),  # between the brows, the nose's root
-    (("eye_outer_corner_left",), 0.8, 1.2), (("eye_outer_corner_right",), 0.8, 1.2),  # crow's feet
-    (("nose_bridge", "nose_tip"), 0.0, 1.5),  # the nose's sides ("bunny lines", AU9)
+    (("nose_bridge", "brow_inner_left", "brow_inner_right"), 0.0, 1.6, 1.0),  # between the brows, the nose's root
+    (("eye_outer_corner_left",), 0.8, 1.2, 2.0), (("eye_outer_corner_right",), 0.8, 1.2, 2.0),  # crow's feet
+    (("nose_bridge", "nose_tip"), 0.0, 1.5, 1.0),  # the nose's sides ("bunny lines", AU9)
 )
 FOREHEAD_FROM = ("brow_mid_left", "brow_mid_right")  # the forehead: above these by FOREHEAD_RISE, full 0.6 higher
 FOREHEAD_RISE = 0.15
 
 
 def wrinkle_weights(face, up=(0.0, 1.0, 0.0)) -> np.ndarray:
-    """Per vertex 0..1: how much the skin there forms lines (the forehead, between the brows, the
-    nose, the eye corners); 1 everywhere on a face without those landmarks."""
+    """Per vertex, how much the skin there forms lines (0 none, 1 the forehead's; the forehead, between
+    the brows, the nose, the eye corners); 1 everywhere on a face without those landmarks."""
     rest = np.asarray(face.vertices, dtype=np.float64)
     marks = getattr(face, "landmarks", None) or {}
     names = {n for zone in ZONES for n in zone[0]} | set(FOREHEAD_FROM)
@@ -65,11 +67,11 @@ def wrinkle_weights(face, up=(0.0, 1.0, 0.0)) -> np.ndarray:
     up = np.asarray(up, dtype=np.float64) / np.linalg.norm(up)
     brow = np.mean([at[n] @ up for n in FOREHEAD_FROM])
     weight = _smoothstep((rest @ up - brow - FOREHEAD_RISE) / 0.6)
-    for landmarks, shift, radius in ZONES:
+    for landmarks, shift, radius, gain in ZONES:
         centre = np.mean([at[n] for n in landmarks], axis=0)
         centre[0] += shift * np.sign(centre[0])
         distance = np.linalg.norm(rest - centre, axis=1)
-        weight = np.maximum(weight, 1.0 - _smoothstep((distance - 0.6 * radius) / (0.4 * radius)))
+        weight = np.maximum(weight, gain * (1.0 - _smoothstep((distance - 0.6 * radius) / (0.4 * radius))))
     return weight
 
 
