@@ -503,7 +503,7 @@ def ear_height(y, z):
 HEAD_CENTRE = np.array([0.0, 2.5, 1.0])
 HAIR_THICKNESS = 0.34
 HAIR_LOCK = 0.85  # width of a lock of hair (across the head, in x)
-HAIR_LOCK_DEPTH = 0.25  # how much the locks' ridges vary the thickness
+HAIR_LOCK_DEPTH = 0.12  # how much the locks' ridges vary the thickness
 
 
 def surface_point(c, v):
@@ -516,8 +516,16 @@ def surface_point(c, v):
     p = np.stack([x, y, z], axis=-1)
     radial = p - HEAD_CENTRE
     radial /= np.maximum(np.linalg.norm(radial, axis=-1, keepdims=True), 1e-9)
-    p = p + (hair_height(c, v, x) * hair_weight(c, y, z))[..., None] * radial
+    p = p + (hair_height(c, v, x) * hair_weight(c, y, z) * hair_taper(c, y))[..., None] * radial
     return p
+
+
+HAIR_TAPER = 0.9  # the hair thins to the skin over this height above the hairline (no helmet's ledge)
+
+
+def hair_taper(c, y):
+    """0 at the hairline's foot rising (C1) to 1 HAIR_TAPER above it: the cut hair thins to the skin."""
+    return smoothstep((y - hair_line(np.abs(c) / C_BACK)) / HAIR_TAPER + 0.15)
 
 
 def hair_height(c, v, x):
