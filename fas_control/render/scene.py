@@ -52,8 +52,8 @@ PART_MATERIALS = {
     "brow": ((0.060, 0.040, 0.028), (0.80, 0.35, 0.15, 1.0)),
     "lash": ((0.020, 0.016, 0.014), (0.70, 0.30, 0.0, 1.0)),
     "hair": ((0.070, 0.048, 0.034), (0.70, 0.35, 0.10, 1.0)),
-    "teeth": ((0.78, 0.74, 0.62), (0.28, 0.90, 0.35, -0.70)),  # < 0: lit only as far as the lips part
-    "tongue": ((0.55, 0.17, 0.17), (0.35, 1.00, 1.0, -0.50)),
+    "teeth": ((0.84, 0.78, 0.65), (0.32, 0.80, 0.35, -0.85)),  # < 0: lit only as far as the lips part
+    "tongue": ((0.55, 0.17, 0.17), (0.55, 0.60, 1.0, -0.50)),
     "mouth_inner": ((0.24, 0.055, 0.055), (0.45, 0.70, 0.6, 0.30)),
     "nostril": ((0.10, 0.035, 0.03), (0.70, 0.40, 0.6, 0.35)),
 }
@@ -395,14 +395,24 @@ def skin_mottle(face) -> np.ndarray:
 
 def hair_streaks(face) -> np.ndarray:
     """(N, 1) brightness of the hair colour: streaks combed back from the hairline, over the top and
-    along the sides (a few incommensurate waves across the head, in x), so the cap reads as combed
-    hair. (Waves round the vertical axis ran together at the crown: a pinched point on top.)"""
-    center = face.vertices.mean(axis=0)
-    around = (face.vertices[:, 0] - center[0]) / max(0.5 * np.ptp(face.vertices[:, 0]), 1e-9)
-    up = (face.vertices[:, 1] - center[1]) / max(np.ptp(face.vertices[:, 1]), 1e-9)
-    wave = (np.sin(37.0 * around + 3.0 * up) + 0.6 * np.sin(91.0 * around - 5.0 * up + 1.3)
-            + 0.4 * np.sin(173.0 * around + 0.7))
-    return (1.0 + HAIR_STREAKS * wave / 2.0)[:, None]
+    down the sides to the nape (a few incommensurate waves of the angle phi round the front-back
+    axis through a point below the nape: lines of constant phi run back over the top and slope
+    down the sides toward the nape, as hair is combed). They fade near that point (they would crowd
+    there). (Waves of x alone drew rings round the ear in profile; round the vertical axis, a
+    pinched point at the crown.)"""
+    v = face.vertices
+    hair = np.unique(np.asarray(face.faces)[face.parts["hair"]]) if "hair" in (getattr(face, "parts", None) or {}) \
+        else np.arange(len(v))
+    height = max(float(np.ptp(v[:, 1])), 1e-9)
+    centre_x = float(v[:, 0].mean())
+    below = float(v[hair, 1].min()) - 0.1 * height  # the axis lies below the hair
+    reach = float(v[hair, 1].max()) - below  # top of the hair over the axis: phi x reach ~ arc length on top
+    dx, dy = v[:, 0] - centre_x, v[:, 1] - below
+    phi = np.arctan2(dx, dy) * reach / (0.5 * height)  # ~ x over half the height, on top
+    wave = (np.sin(37.0 * phi) + 0.6 * np.sin(91.0 * phi + 1.3) + 0.4 * np.sin(173.0 * phi + 0.7))
+    fade = np.clip((np.hypot(dx, dy) / height - 0.2) / 0.2, 0.0, 1.0)
+    fade = fade * fade * (3.0 - 2.0 * fade)
+    return (1.0 + HAIR_STREAKS * fade * wave / 2.0)[:, None]
 
 
 def _blend_each(weights, skin_value, part_values) -> np.ndarray:
