@@ -22,6 +22,7 @@ BACKGROUND = (0.30, 0.31, 0.33)
 SKIN_COLOR = (0.58, 0.32, 0.22)
 SKIN_ROUGHNESS = 0.62
 SCLERA_COLOR = (0.80, 0.77, 0.72)
+CARUNCLE_COLOR = (0.50, 0.20, 0.18)  # the pink of the inner corner (linear)
 SCLERA_CORNER = (0.82, 0.70, 0.68)  # the white's multiplier at the eye's corners: dimmer and warmer
 IRIS_COLOR = (0.28, 0.18, 0.10)
 PUPIL_COLOR = (0.02, 0.02, 0.02)
@@ -50,7 +51,7 @@ SKIN_MATERIAL = (0.60, 0.60, 1.0, 1.0)
 PART_MATERIALS = {
     "lips": (LIP_COLOR, (0.30, 1.10, 1.0, 1.0)),
     "brow": ((0.060, 0.040, 0.028), (0.80, 0.35, 0.15, 1.0)),
-    "lash": ((0.020, 0.016, 0.014), (0.70, 0.30, 0.0, 1.0)),
+    "lash": ((0.030, 0.022, 0.018), (0.70, 0.30, 0.0, 1.0)),
     "hair": ((0.070, 0.048, 0.034), (0.70, 0.35, 0.10, 1.0)),
     "teeth": ((0.84, 0.78, 0.65), (0.32, 0.80, 0.35, -0.85)),  # < 0: lit only as far as the lips part
     "tongue": ((0.55, 0.17, 0.17), (0.55, 0.60, 1.0, -0.50)),
@@ -205,6 +206,10 @@ def eyeball(center, radius, iris_angle=np.radians(30), pupil_angle=np.radians(12
     # toward the eye's corners the white dims and warms (the lids' shade, the vessels near the caruncle)
     side = np.clip((np.abs(unit[:, 0]) - 0.45) / 0.4, 0.0, 1.0)[:, None]
     colors = np.where((angle < iris_angle)[:, None], colors, colors * (1.0 - side * (1.0 - np.asarray(SCLERA_CORNER))))
+    # at the inner corner (toward the nose, -x for an eye at x > 0) the pink caruncle
+    nasal = -np.sign(center[0]) * unit[:, 0] if center[0] != 0 else np.zeros(len(unit))
+    pink = np.clip((nasal - 0.38) / 0.22, 0.0, 1.0)[:, None] ** 2
+    colors = np.where((angle < iris_angle)[:, None], colors, (1.0 - pink) * colors + pink * np.asarray(CARUNCLE_COLOR))
     if cornea is not None:
         unit = _cornea(unit, iris_angle + 2 * edge, cornea)
     return unit * radius + center, np.asarray(sphere.faces), colors

@@ -180,6 +180,9 @@ def make_default_face(resolution: int | None = None) -> Face:
     return Face("default", all_vertices, faces, landmarks, parts=parts, eyeballs=eyeballs())
 
 
+LASH_INNER_GAP = 0.12  # share of the eye width from the inner corner with no lash line
+
+
 def _skin_parts(params, skin, eye_seam, mouth_seam, n_quads, n_cols):
     """Triangle groups of the skin: lips, lids, lash lines, brows, nostrils, hair."""
     centroid = params[skin].mean(axis=1)
@@ -204,8 +207,11 @@ def _skin_parts(params, skin, eye_seam, mouth_seam, n_quads, n_cols):
     lash_cols = np.unique(np.concatenate([cols, cols - 1]))
     lash_quads = r * n_cols + lash_cols
     lash = np.concatenate([lash_quads, lash_quads + n_quads])
-    lash_left = lash[(params[skin[lash]].mean(axis=1)[:, 0] > 0)]
-    lash_right = lash[(params[skin[lash]].mean(axis=1)[:, 0] < 0)]
+    lash_u = params[skin[lash]].mean(axis=1)[:, 0]
+    # the lashes stop short of the inner corner (the caruncle's pink shows there, no dark lash)
+    lash = lash[np.abs(lash_u) > EYE_INNER_U + LASH_INNER_GAP * (EYE_OUTER_U - EYE_INNER_U)]
+    lash_u = params[skin[lash]].mean(axis=1)[:, 0]
+    lash_left, lash_right = lash[lash_u > 0], lash[lash_u < 0]
     return {"lips": np.flatnonzero(lips), "eye_left": np.flatnonzero(lids & left),
             "eye_right": np.flatnonzero(lids & ~left), "lash_left": np.sort(lash_left),
             "lash_right": np.sort(lash_right), "brow_left": np.flatnonzero(brow & left),
