@@ -44,13 +44,14 @@ def write_au_sheet(face_spec: str, library_path, out_path, size: int | None = No
     """Render every AU of the library on the face (`size` px cells, default SHEET_CELL; camera
     `view` and `zoom` as Renderer) and write the labelled sheet to `out_path`."""
     from ..render import Renderer, contact_sheet
+    from ..render.renderer import STILL_SAMPLES
 
     face, _rig, deformer = load_deformer(face_spec, resolution)
     library = load_library(library_path, deformer.muscle_names)
     keys = keys if keys is not None else [str(n) for n in library.aus]
     frames = au_vertices(deformer, library, keys)
     size = SHEET_CELL if size is None else int(size)
-    renderer = Renderer(face, size, size, view=view, zoom=zoom)
+    renderer = Renderer(face, size, size, view=view, zoom=zoom, samples=STILL_SAMPLES)  # stills: smooth outlines
     try:
         images = [renderer.render(vertices) for _, vertices in frames]
     finally:

@@ -593,10 +593,15 @@ def save_png(image: np.ndarray, path) -> Path:
     return path
 
 
+STILL_SAMPLES = 4  # MSAA of single pictures (deform --render, expression --render, au sheet)
+
+
 def render_png(face, vertices, path, width: int = 512, height: int = 512, platform: str | None = None,
                **options) -> Path:
     """Render `vertices` (None = rest pose) of `face` once and save it as a PNG at `path`;
-    `options` are Renderer's keywords (view, zoom, ...)."""
+    `options` are Renderer's keywords (view, zoom, ...). A still is multisampled (STILL_SAMPLES),
+    so outlines (ears, lids, hair) are smooth: it costs ~30 ms once, not every frame."""
+    options.setdefault("samples", STILL_SAMPLES)
     with Renderer(face, width, height, platform=platform, **options) as renderer:
         image = renderer.render(vertices)
     return save_png(image, path)
