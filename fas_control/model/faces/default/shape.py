@@ -388,7 +388,7 @@ def feature_height(u, v, x, y, z):
 
     # nose: dorsum from the bridge to the tip, tip bulb, alae, columella
     t = np.clip((EYE_ROW + 0.1 - v) / (EYE_ROW + 0.1 + 0.1), 0.0, 1.0)  # 0 at bridge .. 1 at tip
-    width = 0.28 + 0.22 * t
+    width = 0.34 + 0.17 * t
     dorsum = (0.24 + 1.1 * t ** 1.15) * _gauss(au, width)
     dorsum *= np.where(v > EYE_ROW + 0.1, _gauss(v - EYE_ROW - 0.1, 0.45), 1.0)
     dorsum *= np.where(v < -0.1, _gauss(v + 0.1, 0.28), 1.0)
