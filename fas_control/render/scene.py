@@ -60,13 +60,15 @@ PART_MATERIALS = {
 }
 SOFT_EDGED = ("lips", "brow", "hair", "nostril")
 HAIR_STREAKS = 0.22  # brightness swing of the hair's streaks
-SKIN_MOTTLE = (0.035, 0.05, 0.05)  # RGB swing of the skin's blotches (redder where green and blue dip)
+SKIN_MOTTLE = (0.045, 0.065, 0.065)  # RGB swing of the skin's blotches (redder where green and blue dip)
 # Skin tone zones: (landmarks, radius in eye widths, RGB multiplier at the centre)
 SKIN_ZONES = (
     (("cheek_left", "cheek_right"), 0.9, (1.04, 0.91, 0.89)),  # flushed cheeks
     (("nose_tip",), 0.5, (1.02, 0.94, 0.93)),
-    (("chin",), 0.9, (0.94, 0.95, 0.98)),  # a faint beard shadow
+    (("chin",), 0.9, (0.93, 0.94, 0.975)),  # a faint beard shadow: chin, upper lip, round the mouth
+    (("upper_lip_center",), 0.45, (0.95, 0.95, 0.98)),
     (("mouth_corner_left", "mouth_corner_right"), 0.6, (0.95, 0.95, 0.98)),
+    (("lower_lid_left", "lower_lid_right"), 0.35, (0.95, 0.92, 0.94)),  # the thin skin under the eyes
 )  # parts whose edge on the skin is blended, not cut
 EYEBALL_MATERIAL = (0.12, 1.20, 0.25, 1.0)  # wet: a small, sharp highlight (static: lit per pixel)
 DARK_MATERIAL = (0.9, 0.3, 0.0, 0.6)  # socket and mouth bag
