@@ -950,6 +950,40 @@ def test_skin_tone_flushes_the_cheeks(default_face):
     assert skin_tone(synthetic_face()) is not None and skin_tone(Face("bare", np.eye(3), [[0, 1, 2]], {})) is None
 
 
+def test_a_part_weight_colours_by_its_curve_not_its_triangles():
+    """Face.part_weights: the part's colour mixes in by the given per-vertex weight (a hairline that
+    follows its curve), not by its triangles' corners blurred over the grid; the default face gives
+    its hair one that fades in across the hairline."""
+    from fas_control.render.scene import PART_MATERIALS, SKIN_COLOR, skin_colors
+
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    top = np.flatnonzero(vertices[faces].mean(axis=1)[:, 1] > 0)
+    weight = np.clip(vertices[:, 1] * 2.0, 0.0, 1.0)
+    hair = np.asarray(PART_MATERIALS["hair"][0])
+
+    def mix(face):  # share of the hair colour in each vertex's (streaked) colour, by its green channel
+        rgb = skin_colors(face)[:, :3] * SKIN_COLOR
+        return (SKIN_COLOR[1] - rgb[:, 1]) / (SKIN_COLOR[1] - hair[1])
+
+    plain = mix(Face("parts", vertices, faces, {}, parts={"hair": top}))
+    given = mix(Face("parts", vertices, faces, {}, parts={"hair": top}, part_weights={"hair": weight}))
+    near = np.abs(vertices[:, 1]) < 0.6  # below the streaks' fade: compare where the streaks are near 1
+    assert np.abs(given[near] - weight[near]).max() < 0.25
+    assert np.abs(plain[near] - weight[near]).max() > 0.3  # the triangles' own edge is another curve
+
+
+def test_the_default_hairline_fades_in(default_face):
+    """The default face's hair weight: 1 on the scalp, 0 on the face, a soft band between (no steps
+    of the grid at the sideburns)."""
+    w = default_face.part_weights["hair"]
+    assert w.min() >= 0.0 and w.max() <= 1.0
+    hair = default_face.part_vertices("hair")
+    assert np.median(w[hair]) > 0.95 and w[default_face.landmarks["forehead_center"]] < 0.05
+    band = (w > 0.1) & (w < 0.9)
+    assert band.sum() > 2.0 * len(hair) ** 0.5  # along the whole hairline, at least two vertices wide
+
+
 def test_hair_has_streaks_not_a_flat_colour(default_face):
     from fas_control.render.scene import HAIR_STREAKS, SKIN_COLOR, hair_streaks, skin_colors
 

@@ -13,7 +13,9 @@ class Face:
 
     `parts` optionally maps a part name (e.g. "eye_left", "teeth_upper") to an int array of face
     indices for the renderer and the deformer; `eyeballs` optionally maps "left"/"right" to an
-    eyeball (centre (3,), radius) the lids lie on; `source_dir` is the folder the face was read from.
+    eyeball (centre (3,), radius) the lids lie on; `source_dir` is the folder the face was read from;
+    `part_weights` optionally gives a part a smooth per-vertex weight (0..1, N) that the renderer
+    colours by instead of the part's triangles (a hairline that follows its curve, not the grid).
     """
 
     name: str
@@ -23,6 +25,7 @@ class Face:
     parts: dict[str, np.ndarray] = field(default_factory=dict)
     source_dir: Path | None = None
     eyeballs: dict[str, tuple[np.ndarray, float]] = field(default_factory=dict)
+    part_weights: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self):
         self.vertices = np.ascontiguousarray(self.vertices, dtype=np.float64)
@@ -31,6 +34,8 @@ class Face:
         self.parts = {str(k): np.asarray(v, dtype=np.int64) for k, v in self.parts.items()}
         self.eyeballs = {str(k): (np.asarray(c, dtype=np.float64).reshape(3), float(r))
                          for k, (c, r) in self.eyeballs.items()}
+        self.part_weights = {str(k): np.asarray(w, dtype=np.float64).reshape(len(self.vertices))
+                             for k, w in self.part_weights.items()}
 
     @property
     def n_vertices(self) -> int:
@@ -53,4 +58,4 @@ class Face:
         vertices = scale * self.vertices @ rotation.T + translation
         eyeballs = {k: (scale * rotation @ c + translation, scale * r) for k, (c, r) in self.eyeballs.items()}
         return Face(self.name, vertices, self.faces.copy(), dict(self.landmarks),
-                    dict(self.parts), self.source_dir, eyeballs)
+                    dict(self.parts), self.source_dir, eyeballs, dict(self.part_weights))

@@ -338,13 +338,19 @@ def _part_weights(face) -> list[tuple[str, np.ndarray]]:
     """[(PART_MATERIALS key, per-vertex weight 0..1)] of the face's coloured parts; soft-edged parts
     are blurred LIP_SMOOTHING rounds over the mesh, the others keep hard edges."""
     found: dict[str, np.ndarray] = {}
+    given = getattr(face, "part_weights", None) or {}
+    smooth = set()  # keys whose weight the face gives per vertex (not blurred)
     for name, triangles in (getattr(face, "parts", None) or {}).items():
         key = _part_key(name)
         triangles = np.asarray(triangles, dtype=np.int64).ravel()
         if key is None or len(triangles) == 0:
             continue
         weight = found.setdefault(key, np.zeros(len(face.vertices)))
-        weight[np.unique(face.faces[triangles])] = 1.0
+        if name in given:
+            np.maximum(weight, np.clip(given[name], 0.0, 1.0), out=weight)
+            smooth.add(key)
+        else:
+            weight[np.unique(face.faces[triangles])] = 1.0
     if not found:
         return []
     from .normals import face_incidence
@@ -353,7 +359,7 @@ def _part_weights(face) -> list[tuple[str, np.ndarray]]:
     degree = np.maximum(np.asarray(incidence.sum(axis=1)).ravel(), 1)
     out = []
     for key, weight in found.items():
-        if key in SOFT_EDGED:
+        if key in SOFT_EDGED and key not in smooth:
             for _ in range(LIP_SMOOTHING):
                 weight = (incidence @ (incidence.T @ weight / 3.0)) / degree
         out.append((key, weight))

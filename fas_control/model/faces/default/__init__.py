@@ -19,7 +19,7 @@ from ...face import Face
 from . import grid, mouth
 from .shape import (BROW_ROW, C_FACE, EYE_CENTER_U, EYE_INNER_U, EYE_OUTER_U, EYE_ROW, EYEBALL_RADIUS,
                     MOUTH_CORNER_U, MOUTH_ROW, base_surface, brow_shape, eye_lower_offset, eye_tilt, eye_upper_offset,
-                    hair_weight, lid_sphere, lower_lip_border, mouth_half_gap, nostril_shape,
+                    hair_colour_weight, hair_weight, lid_sphere, lower_lip_border, mouth_half_gap, nostril_shape,
                     surface_point, upper_lip_border)
 
 DEFAULT_RESOLUTION = 30_000
@@ -177,7 +177,12 @@ def make_default_face(resolution: int | None = None) -> Face:
         landmarks[name] = int(np.argmin(d))
     parts.update(_skin_parts(params, skin, seams["eye"], seams["mouth"], n_quads, n_cols))
     parts["lips"] = np.concatenate([parts["lips"], parts.pop("lip_roll")])
-    return Face("default", all_vertices, faces, landmarks, parts=parts, eyeballs=eyeballs())
+    # the hair's colour by its own smooth weight (the cap's), so the hairline follows its curve at any grid
+    base = base_surface(params[:, 0], params[:, 1])
+    hair = np.zeros(len(all_vertices))
+    hair[:len(params)] = hair_colour_weight(params[:, 0], base[1], base[2]) * (1.0 - brow_shape(params[:, 0], params[:, 1]))
+    return Face("default", all_vertices, faces, landmarks, parts=parts, eyeballs=eyeballs(),
+                part_weights={"hair": hair})
 
 
 LASH_INNER_GAP = 0.12  # share of the eye width from the inner corner with no lash line

@@ -351,6 +351,18 @@ def hair_weight(c, y, z=None):
     return w
 
 
+HAIRLINE_SOFT = 0.55  # the hair's colour fades in over this height across the hairline (fine hairs thinning out)
+
+
+def hair_colour_weight(c, y, z):
+    """How much of the hair's colour a scalp point takes: 0.5 at the hairline, fading (C1) over
+    HAIRLINE_SOFT across it; 0 on the ears."""
+    alpha = np.abs(c) / C_BACK
+    slope = (hair_line(alpha + 1e-4) - hair_line(alpha - 1e-4)) / (2e-4 * C_BACK)  # dy/dc of the hairline
+    across = (y - hair_line(alpha)) / np.sqrt(1.0 + slope ** 2)  # ~ distance to it (the sideburn's edge is steep)
+    return smoothstep(across / HAIRLINE_SOFT + 0.4) * (1.0 - ear_mask(y, z))
+
+
 def feature_height(u, v, x, y, z):
     """Feature height (along +z) at face parameters (u, v) whose base point is (x, y, z)."""
     au = np.abs(u)
