@@ -46,11 +46,12 @@ def main(argv=None) -> int:
 
     from fas_control.facs.sheet import save_image
     from fas_control.render import Renderer, contact_sheet
+    from fas_control.render.renderer import STILL_SAMPLES
 
     face, shapes = expression_vertices(args.face, args.resolution)
     images, labels = [], []
     for view in VIEWS:
-        with Renderer(face, args.size, args.size, view=view) as renderer:
+        with Renderer(face, args.size, args.size, view=view, samples=STILL_SAMPLES) as renderer:
             for (name, _), vertices in zip(EXPRESSIONS, shapes):
                 images.append(renderer.render(vertices))
                 labels.append(f"{name} ({view})")
