@@ -500,13 +500,13 @@ def ear_height(y, z):
     rho = np.hypot(ey / a_y, ez / a_z)
     lobe = 1.0 - smoothstep((ey / a_y + 0.45) / 0.35)  # the soft lower part has no rim
     back = smoothstep((0.6 - ez / a_z) / 1.4)  # the ear stands out most at its back edge
-    plate = (0.3 + 1.25 * back) * (1.0 - smoothstep((rho - 0.78) / 0.4))
-    helix = 0.3 * _gauss(rho - 0.84, 0.12) * (1.0 - lobe) * smoothstep((0.75 - ez / a_z) / 0.5)
+    plate = (0.3 + 1.25 * back) * (1.0 - smoothstep((rho - 0.72) / 0.55))
+    helix = 0.3 * _gauss(rho - 0.84, 0.16) * (1.0 - lobe) * smoothstep((0.75 - ez / a_z) / 0.5)
     antihelix = 0.16 * _gauss(rho - 0.55, 0.07) * (1.0 - lobe) * smoothstep((0.5 + ey / a_y) / 0.3)
     concha = 0.5 * np.exp(-((((ey + 0.25) / 0.62) ** 2 + ((ez - 0.1) / 0.42) ** 2) ** 1.5))
     tragus = 0.18 * _gauss(np.hypot((ey + 0.3) / 0.25, (ez - 0.62) / 0.14), 1.0)
     # behind the ear the skin dips into a groove: the shadowed gap between the ear and the head
-    groove = 0.3 * _gauss(rho - 1.05, 0.08) * smoothstep((-ez / a_z - 0.1) / 0.4)
+    groove = 0.3 * _gauss(rho - 1.07, 0.12) * smoothstep((-ez / a_z - 0.1) / 0.4)
     return plate + helix + antihelix - concha * (0.5 + 0.5 * back) + tragus - groove
 
 
