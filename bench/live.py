@@ -388,8 +388,9 @@ def print_continuous(c: dict) -> None:
            ("input->rendered p99 ms, continuous motion (vs period + render p50)", c["p99"], floor, "< 21.70",
             c["p99"] < 21.7)])
     print(f"  deadline->rendered p50 {c['render_p50']:.2f} p99 {c['render_p99']:.2f} ms")
-    print(f"  (at most {FPS:.0f} frames/s while a new sample comes every 10 ms, a sample can wait up to a period "
-          f"for its frame: p99 >= ~{period_ms:.1f} + deadline->rendered; under 21.7 needs deadline->rendered < ~5 ms)")
+    print(f"  (at most {FPS:.0f} frames/s while a new sample comes every 10 ms: on a fixed grid a sample waits up to a "
+          f"period for its frame, p99 >= ~{period_ms:.1f} + deadline->rendered (the baseline); a frame that waits in its "
+          f"slot for the stream's next sample (live/cadence.py) cuts the wait to about one sample interval)")
 
 
 # --- memory: bench/render_leak.py's leak check ----------------------------------------------------

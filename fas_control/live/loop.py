@@ -16,6 +16,7 @@ from fas_control.events_buffer import EventBuffer
 from fas_control.outputs.driver import output_failed  # noqa: F401 (kept importable from here)
 from fas_control.pipeline import Pipeline, frame_time
 
+from .cadence import InputCadence
 from .stats import LiveStats, status_line
 
 log = logging.getLogger("fas_control.live")
@@ -70,6 +71,8 @@ class LiveSession:
         self.stats = LiveStats()
         self.stop_event = threading.Event()
         self._buffer = EventBuffer()  # bounded: a flood is dropped and counted past its capacity
+        self._cadence = InputCadence(1e9 / self.fps)  # a steady stream's next event (live/cadence.py)
+        self.cadence_holds = 0  # frames that waited in their slot for a stream's next event
         self._dropped_logged = 0
         self.pipeline_errors = 0  # frames whose computation raised (the last good face was shown)
         self.write_errors: list[str] = []  # take logs that could not be written whole
@@ -160,8 +163,12 @@ class LiveSession:
         Early start: input that arrives while the renderer is idle starts the frame at once, so it
         shows after one render, not after up to a frame period more; the deadline grid stays (rate
         <= fps): an early start never leaves its own slot (after `slot_start`, the previous frame's
-        grid time). With actuators the servo thread applies events as they arrive (live/servo.py).
+        grid time). While a steady stream of events comes faster than frames, the start waits, in
+        its slot, for the stream's next event when that is due before the slot ends (live/cadence.py):
+        a sample then waits about one input interval for its frame, not up to a frame period.
+        With actuators the servo thread applies events as they arrive (live/servo.py).
         """
+        held = None  # (the arrival count when the frame began to wait for the stream's next event, until when)
         while True:
             now = time.monotonic_ns()
             if now >= deadline:
@@ -171,9 +178,17 @@ class LiveSession:
             self._frame_wake.clear()  # cleared before looking: a later wake is never lost
             waiting = bool(self._early) or (self._servo is None and bool(self._buffer))
             in_slot = slot_start is None or now > slot_start
-            if self.early_start and waiting and in_slot and driver.idle:
-                return now
             until = deadline if in_slot or not waiting else slot_start + 1
+            if self.early_start and waiting and in_slot and driver.idle:
+                if held is None:
+                    due = self._cadence.next_due(now)
+                    if due is None or due <= now or due >= deadline:
+                        return now
+                    held = (self._cadence.arrivals, due)  # the stream's next event comes in this slot:
+                    self.cadence_holds += 1               # show it in this frame too (once a frame)
+                elif self._cadence.arrivals > held[0] or now >= held[1]:
+                    return now
+                until = held[1]
             self._frame_wake.wait(min(until - now, 50_000_000) / 1e9)
 
     def _emit(self, event: ControlEvent) -> None:
@@ -181,6 +196,7 @@ class LiveSession:
         servo side takes it (live/servo.py `on_event`): a reader's real-time thread steps the
         actuators itself, others wake the servo thread."""
         self._buffer.put(event)
+        self._cadence.arrived(time.monotonic_ns())
         if self._servo is None:
             self._frame_wake.set()
             return
