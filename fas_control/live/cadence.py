@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import threading
 from collections import deque
-
-import numpy as np
+from statistics import median
 
 BURST_NS = 1_000_000  # events closer than this are one arrival (one packet's several controls)
 HISTORY = 8  # arrivals the interval is the median of
@@ -38,10 +37,10 @@ class InputCadence:
         than 4 arrivals, when the last is older than two frame periods, or when the interval is not
         between a quarter of a frame period and one."""
         with self._lock:
-            times = np.array(self._times, dtype=np.int64)
+            times = list(self._times)
         if len(times) < 4 or now_ns - times[-1] > 2 * self.period_ns:
             return None
-        interval = float(np.median(np.diff(times)))
+        interval = median(b - a for a, b in zip(times, times[1:]))  # pure Python: 8 numbers, a few microseconds
         if not self.period_ns / 4 <= interval < self.period_ns:
             return None  # slower: every event gets a frame of its own; much faster: waiting gains nothing
         return int(times[-1] + SLACK * interval)
